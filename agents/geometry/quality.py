@@ -1,0 +1,78 @@
+"""Element quality: the scaled Jacobian of quads, in 2D and along a surface normal in 3D.
+
+At each corner of a quad, with ``e1`` the edge to the next corner and ``e2`` the edge to the
+previous one (both leaving the corner, counter-clockwise order), the corner value is
+``cross(e1, e2) / (|e1| |e2|)``; the quad's scaled Jacobian is the minimum over its corners.
+1 is a square, <= 0 an inverted or degenerate quad. In 3D the cross product is projected on the
+surface normal at the corner.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["corner_jacobians", "scaled_jacobian", "scaled_jacobian_3d", "quality_summary"]
+
+
+def _corner_vectors(points: np.ndarray, quads: np.ndarray):
+    p = points[quads]  # (m, 4, d)
+    e1 = np.roll(p, -1, axis=1) - p
+    e2 = np.roll(p, 1, axis=1) - p
+    return e1, e2
+
+
+def corner_jacobians(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """``(m, 4)`` scaled Jacobian at each corner of 2D quads.
+
+    Args:
+        points: ``(n, 2)`` float coordinates.
+        quads: ``(m, 4)`` int node ids, counter-clockwise.
+    """
+    e1, e2 = _corner_vectors(np.asarray(points, dtype=float)[:, :2], np.asarray(quads))
+    crs = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
+    den = np.linalg.norm(e1, axis=-1) * np.linalg.norm(e2, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(den > 0, crs / np.where(den > 0, den, 1.0), -1.0)
+    return out
+
+
+def scaled_jacobian(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """``(m,)`` scaled Jacobian of 2D quads (minimum over the four corners)."""
+    if len(quads) == 0:
+        return np.zeros(0)
+    return corner_jacobians(points, quads).min(axis=1)
+
+
+def scaled_jacobian_3d(points: np.ndarray, quads: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """``(m,)`` scaled Jacobian of quads on a surface.
+
+    Args:
+        points: ``(n, 3)`` coordinates.
+        quads: ``(m, 4)`` node ids, counter-clockwise seen from the normal's side.
+        normals: ``(n, 3)`` unit surface normal at each node, or ``(m, 4, 3)`` per corner.
+    """
+    if len(quads) == 0:
+        return np.zeros(0)
+    points = np.asarray(points, dtype=float)
+    e1, e2 = _corner_vectors(points, np.asarray(quads))
+    nrm = np.asarray(normals, dtype=float)
+    if nrm.ndim == 2:
+        nrm = nrm[quads]
+    crs = np.einsum("mkd,mkd->mk", np.cross(e1, e2), nrm)
+    den = np.linalg.norm(e1, axis=-1) * np.linalg.norm(e2, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sj = np.where(den > 0, crs / np.where(den > 0, den, 1.0), -1.0)
+    return sj.min(axis=1)
+
+
+def quality_summary(sj: np.ndarray) -> dict[str, float]:
+    """Min, mean, variance and the share below 0.3 of scaled-Jacobian values."""
+    sj = np.asarray(sj, dtype=float)
+    if len(sj) == 0:
+        return {"min": float("nan"), "mean": float("nan"), "var": float("nan"), "below_0.3": 0.0}
+    return {
+        "min": float(sj.min()),
+        "mean": float(sj.mean()),
+        "var": float(sj.var()),
+        "below_0.3": float(np.mean(sj < 0.3)),
+    }

@@ -1,0 +1,21 @@
+"""The one error hierarchy of dmsh-cad."""
+
+from __future__ import annotations
+
+__all__ = ["DmshError", "GeometryError", "MeshingError", "DependencyMissing"]
+
+
+class DmshError(Exception):
+    """Root of every error dmsh-cad raises on purpose."""
+
+
+class GeometryError(DmshError, ValueError):
+    """The input geometry is bad or unsupported (odd node total, self-intersection, ...)."""
+
+
+class MeshingError(DmshError, RuntimeError):
+    """A region could not be meshed by the method asked for."""
+
+
+class DependencyMissing(DmshError, ImportError):
+    """An optional extra is not installed; the message carries the ``pip install`` line."""

@@ -1,0 +1,424 @@
+"""The fallback mesher: an all-quad mesh of any planar region with an even boundary node total.
+
+The method (a coarse mesh at twice the size, refined by templates):
+
+1. Every loop is split into *coarse edges* of two fine boundary edges (three for one edge of a
+   loop with an odd node count), with the coarse vertices placed on the sharpest corners.
+   Loops of fewer than six nodes first get a ring of 1-to-3 transition quads so the ring's
+   inner loop has three times as many nodes.
+2. The coarse region is triangulated (constrained Delaunay, refined to a size field grown from
+   the boundary spacing) and pairs of triangles are merged greedily into good quads.
+3. Each coarse edge gets a segment count: 2, or 3 along dual paths that pair the odd boundary
+   edges, so that every coarse element has an even fine node total. A quad whose odd edges are
+   adjacent is split into two triangles.
+4. Every coarse element is refined by a template: a quad into an ``n x m`` structured patch, a
+   triangle into three structured patches around its centre. Nodes on a coarse edge are
+   created once and shared by both sides, so the result is conforming by construction.
+5. The interior is untangled and smoothed with the boundary nodes fixed.
+
+The given boundary nodes are kept exactly; nothing else is assumed of the region.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Sequence
+
+import numpy as np
+import shapely
+
+from agents.geometry.cdt import triangulate_region
+from agents.geometry.loops import interior_angles
+from agents.geometry.quality import scaled_jacobian
+from agents.geometry.smoothing import smooth
+
+from .errors import MeshingError
+
+__all__ = ["mesh_region"]
+
+
+# ------------------------------------------------------------------------------------------
+# step 1: transition rings for tiny loops and the coarse partition of each loop
+# ------------------------------------------------------------------------------------------
+def _ring_1to3(pts: list, loop: np.ndarray, region: shapely.Polygon, quads: list) -> np.ndarray:
+    """Add a ring of 1-to-3 transition quads inside ``loop``; return the ring's inner loop."""
+    P = np.array([pts[i] for i in loop])
+    n = len(loop)
+    nxt = np.roll(P, -1, axis=0)
+    prv = np.roll(P, 1, axis=0)
+    t1 = (nxt - P) / np.linalg.norm(nxt - P, axis=1)[:, None]
+    t0 = (P - prv) / np.linalg.norm(P - prv, axis=1)[:, None]
+    # the region is on the left of every loop (outer CCW, holes CW)
+    n0 = np.column_stack([-t0[:, 1], t0[:, 0]])
+    n1 = np.column_stack([-t1[:, 1], t1[:, 0]])
+    bis = n0 + n1
+    bis /= np.maximum(np.linalg.norm(bis, axis=1), 1e-12)[:, None]
+    half = 0.5 * (np.pi - np.arccos(np.clip((n0 * n1).sum(1), -1, 1)))
+    lmin = np.minimum(np.linalg.norm(nxt - P, axis=1), np.linalg.norm(P - prv, axis=1))
+    d = 0.3 * lmin / np.maximum(np.sin(np.maximum(half, 0.2)), 0.2)
+    shapely.prepare(region)
+    for _ in range(30):
+        W = P + d[:, None] * bis
+        inner = shapely.Polygon(W)
+        if inner.is_valid and shapely.LinearRing(W).is_simple and region.contains(shapely.LineString(np.vstack([W, W[:1]]))):
+            break
+        d *= 0.6
+    else:
+        raise MeshingError("could not fit a transition ring inside a small loop")
+    base = len(pts)
+    pts.extend(W)
+    w = np.arange(base, base + n)
+    new_loop = []
+    for i in range(n):
+        j = (i + 1) % n
+        A, B, D, C = P[i], P[j], W[i], W[j]
+        e = [D + (C - D) * k / 3.0 for k in (1, 2)]
+        f = [0.5 * (A + (B - A) * k / 3.0) + 0.5 * e[k - 1] for k in (1, 2)]
+        ids = list(range(len(pts), len(pts) + 4))
+        pts.extend([e[0], e[1], f[0], f[1]])
+        e1, e2, f1, f2 = ids
+        a, b, dd, c = loop[i], loop[j], w[i], w[j]
+        quads.extend([[a, b, f2, f1], [a, f1, e1, dd], [f1, f2, e2, e1], [f2, b, c, e2]])
+        new_loop.extend([dd, e1, e2])
+    return np.array(new_loop, dtype=np.int64)
+
+
+def _partition(loop_pts: np.ndarray) -> list[tuple[int, int]]:
+    """Split a closed loop of n >= 6 nodes into coarse edges ``(start, count)``, count 2 or 3.
+
+    Coarse vertices are chosen to maximise the total turning ``|theta - pi|`` they carry, so
+    corners (convex or reflex) become coarse vertices. An odd loop gets exactly one 3-edge.
+    """
+    n = len(loop_pts)
+    score = np.abs(interior_angles(loop_pts) - np.pi) ** 2
+    if n % 2 == 0:
+        best = int(np.argmax([score[0::2].sum(), score[1::2].sum()]))
+        return [((best + 2 * k) % n, 2) for k in range(n // 2)]
+    # odd: one coarse edge of three starting at k, then edges of two
+    offs = np.concatenate([[0], 3 + 2 * np.arange((n - 3) // 2)])
+    if n <= 4001:
+        ks = np.arange(n)
+        tot = score[(ks[:, None] + offs[None, :]) % n].sum(axis=1)
+    else:
+        tot = np.array([score[(k + offs) % n].sum() for k in range(n)])
+    k = int(np.argmax(tot))
+    return [(k, 3)] + [((k + o) % n, 2) for o in offs[1:]]
+
+
+# ------------------------------------------------------------------------------------------
+# step 2: recombination of triangles into quads
+# ------------------------------------------------------------------------------------------
+def _recombine(P: np.ndarray, tris: np.ndarray, fixed_edges: set, min_quality: float):
+    """Greedy merge of adjacent triangle pairs into convex quads of the best quality first."""
+    owner: dict[tuple[int, int], int] = {}
+    for k, t in enumerate(tris):
+        for i in range(3):
+            owner[(t[i], t[(i + 1) % 3])] = k
+    cands = []
+    for (a, b), k in owner.items():
+        if a > b or (a, b) in fixed_edges:
+            continue
+        k2 = owner.get((b, a))
+        if k2 is None:
+            continue
+        t1, t2 = tris[k], tris[k2]
+        c = [x for x in t1 if x != a and x != b][0]
+        d = [x for x in t2 if x != a and x != b][0]
+        # t1 = (a, b, c) ccw; t2 = (b, a, d) ccw  -> quad (a, d, b, c)
+        q = np.array([a, d, b, c])
+        sj = scaled_jacobian(P, q[None])[0]
+        if sj >= min_quality:
+            cands.append((-sj, k, k2, tuple(q)))
+    cands.sort()
+    used = np.zeros(len(tris), dtype=bool)
+    quads = []
+    for _, k, k2, q in cands:
+        if used[k] or used[k2]:
+            continue
+        used[k] = used[k2] = True
+        quads.append(list(q))
+    return quads, [list(t) for k, t in enumerate(tris) if not used[k]]
+
+
+# ------------------------------------------------------------------------------------------
+# step 3: parity paths
+# ------------------------------------------------------------------------------------------
+def _ekey(a: int, b: int) -> tuple[int, int]:
+    return (a, b) if a < b else (b, a)
+
+
+def _fix_parity(elems: list[list[int]], count: dict, P: np.ndarray) -> None:
+    """Toggle interior edge counts 2 <-> 3 along dual paths that pair the odd elements."""
+    edge_elems: dict[tuple[int, int], list[int]] = {}
+    for k, e in enumerate(elems):
+        for i in range(len(e)):
+            edge_elems.setdefault(_ekey(e[i], e[(i + 1) % len(e)]), []).append(k)
+
+    def odd(k):
+        e = elems[k]
+        return sum(count[_ekey(e[i], e[(i + 1) % len(e)])] for i in range(len(e))) % 2 == 1
+
+    cent = np.array([P[e].mean(axis=0) for e in elems])
+    todo = {k for k in range(len(elems)) if odd(k)}
+    while todo:
+        src = todo.pop()
+        dist = {src: 0.0}
+        prev: dict[int, tuple[int, tuple[int, int]]] = {}
+        heap = [(0.0, src)]
+        found = None
+        while heap:
+            dk, k = heapq.heappop(heap)
+            if dk > dist.get(k, np.inf):
+                continue
+            if k in todo:
+                found = k
+                break
+            e = elems[k]
+            for i in range(len(e)):
+                key = _ekey(e[i], e[(i + 1) % len(e)])
+                for k2 in edge_elems[key]:
+                    if k2 == k:
+                        continue
+                    w = float(np.linalg.norm(cent[k2] - cent[k])) * (1.0 if len(elems[k2]) == 3 else 1.5)
+                    nd = dk + w
+                    if nd < dist.get(k2, np.inf):
+                        dist[k2] = nd
+                        prev[k2] = (k, key)
+                        heapq.heappush(heap, (nd, k2))
+        if found is None:
+            raise MeshingError("parity defect with no partner: a loop with an odd node count is isolated")
+        todo.discard(found)
+        k = found
+        while k != src:
+            pk, key = prev[k]
+            count[key] = 5 - count[key]  # 2 <-> 3
+            k = pk
+
+
+def _split_bent_quads(elems: list[list[int]], count: dict) -> list[list[int]]:
+    """Split quads whose odd edges are adjacent (no structured patch fits them)."""
+    out = []
+    for e in elems:
+        if len(e) == 4:
+            c = [count[_ekey(e[i], e[(i + 1) % 4])] for i in range(4)]
+            if c[0] != c[2] or c[1] != c[3]:
+                # odd edges i and i+1 adjacent at corner e[i+1]; cut the opposite diagonal
+                i = next(i for i in range(4) if c[i] % 2 and c[(i + 1) % 4] % 2)
+                a, b, cc, d = (e[(i + j) % 4] for j in range(4))  # odd edges a-b, b-cc
+                count[_ekey(a, cc)] = 2
+                out.extend([[a, b, cc], [a, cc, d]])
+                continue
+        out.append(e)
+    return out
+
+
+# ------------------------------------------------------------------------------------------
+# step 4: templates
+# ------------------------------------------------------------------------------------------
+class _Builder:
+    def __init__(self, pts: list, edge_nodes: dict, count: dict):
+        self.pts = pts
+        self.edge_nodes = edge_nodes  # (a,b) sorted -> fine ids from a to b
+        self.count = count
+        self.quads: list[list[int]] = []
+
+    def side(self, a: int, b: int) -> list[int]:
+        key = _ekey(a, b)
+        ids = self.edge_nodes.get(key)
+        if ids is None:
+            n = self.count[key]
+            pa, pb = self.pts[key[0]], self.pts[key[1]]
+            ids = [key[0]]
+            for k in range(1, n):
+                ids.append(len(self.pts))
+                self.pts.append(pa + (pb - pa) * k / n)
+            ids.append(key[1])
+            self.edge_nodes[key] = ids
+        return ids if key[0] == a else ids[::-1]
+
+    def line(self, a: int, b: int, n: int) -> list[int]:
+        """A new private segment of n parts from node a to node b."""
+        pa, pb = self.pts[a], self.pts[b]
+        ids = [a]
+        for k in range(1, n):
+            ids.append(len(self.pts))
+            self.pts.append(pa + (pb - pa) * k / n)
+        return ids + [b]
+
+    def patch(self, bottom, right, top, left) -> None:
+        """Structured patch by transfinite interpolation.
+
+        bottom: c0 -> c1 (nx+1 ids), right: c1 -> c2 (ny+1), top: c3 -> c2 (nx+1),
+        left: c0 -> c3 (ny+1); corners counter-clockwise c0, c1, c2, c3.
+        """
+        nx, ny = len(bottom) - 1, len(right) - 1
+        X = lambda i: self.pts[i]  # noqa: E731
+        grid = np.empty((nx + 1, ny + 1), dtype=np.int64)
+        grid[:, 0] = bottom
+        grid[:, ny] = top
+        grid[0, :] = left
+        grid[nx, :] = right
+        c0, c1, c2, c3 = X(bottom[0]), X(bottom[-1]), X(top[-1]), X(top[0])
+        for i in range(1, nx):
+            u = i / nx
+            for j in range(1, ny):
+                v = j / ny
+                p = (
+                    (1 - v) * X(bottom[i]) + v * X(top[i]) + (1 - u) * X(left[j]) + u * X(right[j])
+                    - ((1 - u) * (1 - v) * c0 + u * (1 - v) * c1 + u * v * c2 + (1 - u) * v * c3)
+                )
+                grid[i, j] = len(self.pts)
+                self.pts.append(p)
+        for i in range(nx):
+            for j in range(ny):
+                self.quads.append([grid[i, j], grid[i + 1, j], grid[i + 1, j + 1], grid[i, j + 1]])
+
+    def quad(self, e: list[int]) -> None:
+        a, b, c, d = e
+        self.patch(self.side(a, b), self.side(b, c), self.side(d, c), self.side(a, d))
+
+    def triangle(self, e: list[int]) -> None:
+        A, B, C = e
+        nAB, nBC, nCA = (self.count[_ekey(x, y)] for x, y in ((A, B), (B, C), (C, A)))
+        S = (nAB + nBC + nCA) // 2
+        sAB, sBC, sCA = S - nAB, S - nBC, S - nCA
+        if min(sAB, sBC, sCA) < 1:
+            raise MeshingError(f"no template for a triangle with sides {nAB}, {nBC}, {nCA}")
+        ab, bc, ca = self.side(A, B), self.side(B, C), self.side(C, A)
+        O = len(self.pts)
+        self.pts.append((self.pts[A] + self.pts[B] + self.pts[C]) / 3.0)
+        pab, pbc, pca = ab[sCA], bc[sAB], ca[sBC]
+        o_ab = self.line(pab, O, sAB)
+        o_bc = self.line(pbc, O, sBC)
+        o_ca = self.line(pca, O, sCA)
+        # patch at A: corners A, pab, O, pca (and likewise at B and C)
+        self.patch(ab[: sCA + 1], o_ab, o_ca, ca[::-1][: sAB + 1])
+        self.patch(bc[: sAB + 1], o_bc, o_ab, ab[::-1][: sBC + 1])
+        self.patch(ca[: sBC + 1], o_ca, o_bc, bc[::-1][: sCA + 1])
+
+
+# ------------------------------------------------------------------------------------------
+# the driver
+# ------------------------------------------------------------------------------------------
+def _size_field(C: np.ndarray, loops: Sequence[np.ndarray], grading: float = 0.25):
+    """h(x) = min over coarse boundary vertices v of (h_v + grading * |x - v|)."""
+    vs, hs = [], []
+    for lp in loops:
+        Q = C[lp]
+        le = np.linalg.norm(np.roll(Q, -1, axis=0) - Q, axis=1)
+        hs.append(0.5 * (le + np.roll(le, 1)))
+        vs.append(Q)
+    V = np.concatenate(vs)
+    H = np.concatenate(hs)
+    hmax = float(np.max(H)) * 1.5
+
+    def size(x: np.ndarray) -> np.ndarray:
+        out = np.empty(len(x))
+        for s in range(0, len(x), 512):
+            d = np.linalg.norm(x[s : s + 512, None, :] - V[None], axis=-1)
+            out[s : s + 512] = np.minimum((H[None] + grading * d).min(axis=1), hmax)
+        return out
+
+    return size
+
+
+def mesh_region(
+    points: np.ndarray, loops: Sequence[np.ndarray], *, smooth_iterations: int = 12
+) -> tuple[np.ndarray, np.ndarray]:
+    """All-quad mesh of a planar region whose boundary node total is even.
+
+    Args:
+        points: ``(n, 2)`` float64 boundary node coordinates.
+        loops: index arrays into ``points``: the outer loop counter-clockwise first, then the
+            holes clockwise. Every loop is simple; the loops do not touch.
+        smooth_iterations: smoothing sweeps after refinement.
+
+    Returns:
+        ``(points, quads)``: ``(n + k, 2)`` coordinates whose first n rows are the input nodes,
+        unchanged, and ``(m, 4)`` int64 counter-clockwise quads.
+
+    Raises:
+        MeshingError: the node total is odd or the region could not be meshed.
+    """
+    points = np.asarray(points, dtype=float)
+    loops = [np.asarray(lp, dtype=np.int64) for lp in loops]
+    if sum(len(lp) for lp in loops) % 2:
+        raise MeshingError("the boundary node total is odd")
+    region = shapely.Polygon(points[loops[0]], [points[h] for h in loops[1:]])
+    pts: list[np.ndarray] = [p for p in points]
+    quads: list[list[int]] = []
+    # a single convex quad needs nothing more
+    if len(loops) == 1 and len(loops[0]) == 4:
+        q = loops[0]
+        if scaled_jacobian(points, q[None])[0] > 0.3:
+            return points.copy(), q[None].copy()
+    work = []
+    for lp in loops:
+        work.append(_ring_1to3(pts, lp, region, quads) if len(lp) < 6 else lp)
+    P = np.array(pts)
+
+    # coarse vertices and the fine nodes of each coarse boundary edge
+    coarse_ids: list[int] = []
+    coarse_loops = []
+    bnd_nodes: dict[tuple[int, int], list[int]] = {}
+    count: dict[tuple[int, int], int] = {}
+    for lp in work:
+        segs = _partition(P[lp])
+        cl = []
+        for start, c in segs:
+            ids = [int(lp[(start + j) % len(lp)]) for j in range(c + 1)]
+            key = _ekey(ids[0], ids[-1])
+            bnd_nodes[key] = ids if ids[0] == key[0] else ids[::-1]
+            count[key] = c
+            cl.append(ids[0])
+        coarse_loops.append(cl)
+        coarse_ids.extend(cl)
+    # coarse region in its own numbering
+    cid = {f: k for k, f in enumerate(coarse_ids)}
+    C = P[coarse_ids]
+    cl_idx = [np.array([cid[f] for f in cl]) for cl in coarse_loops]
+    cpoly = shapely.Polygon(C[cl_idx[0]], [C[h] for h in cl_idx[1:]])
+    if not cpoly.is_valid:
+        raise MeshingError("the coarse boundary is not a valid region (boundary too coarse here)")
+    size = _size_field(C, cl_idx)
+    fine_bnd = shapely.MultiLineString(
+        [np.vstack([P[lp], P[lp[:1]]]) for lp in work]
+    )
+    shapely.prepare(region)
+    shapely.prepare(fine_bnd)
+
+    def accept(p: np.ndarray) -> bool:
+        h = float(size(p[None])[0])
+        pt = shapely.Point(p)
+        return bool(region.contains(pt)) and fine_bnd.distance(pt) > 0.4 * h
+
+    CP, tris = triangulate_region(C, cl_idx, size=size, accept=accept)
+    n_c = len(coarse_ids)
+    # coarse id -> fine id
+    fid = np.concatenate([np.array(coarse_ids), np.arange(len(pts), len(pts) + len(CP) - n_c)])
+    pts.extend(CP[n_c:])
+    P = np.array(pts)
+    tris_f = fid[tris]
+    fixed_edges = set(bnd_nodes)
+    cq, ct = _recombine(P, tris_f, fixed_edges, min_quality=0.55)
+    elems = cq + ct
+    for e in elems:
+        for i in range(len(e)):
+            count.setdefault(_ekey(e[i], e[(i + 1) % len(e)]), 2)
+    _fix_parity(elems, count, P)
+    elems = _split_bent_quads(elems, count)
+    b = _Builder(pts, dict(bnd_nodes), count)
+    for e in elems:
+        if len(e) == 4:
+            b.quad(e)
+        else:
+            b.triangle(e)
+    quads.extend(b.quads)
+    P = np.array(b.pts)
+    Q = np.array(quads, dtype=np.int64)
+    fixed = np.zeros(len(P), dtype=bool)
+    fixed[: len(points)] = True
+    P = smooth(P, Q, fixed, iterations=smooth_iterations)
+    if scaled_jacobian(P, Q).min() <= 0:
+        raise MeshingError("inverted quads remain after untangling")
+    return P, Q
