@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["DmshError", "GeometryError", "MeshingError", "DependencyMissing"]
+__all__ = ["DmshError", "GeometryError", "MeshingError", "DependencyMissing", "OptionError"]
 
 
 class DmshError(Exception):
@@ -19,3 +19,7 @@ class MeshingError(DmshError, RuntimeError):
 
 class DependencyMissing(DmshError, ImportError):
     """An optional extra is not installed; the message carries the ``pip install`` line."""
+
+
+class OptionError(DmshError, ValueError):
+    """An argument has a value the function does not accept (unknown method, size <= 0)."""

@@ -36,6 +36,8 @@ from .errors import MeshingError
 
 __all__ = ["mesh_region"]
 
+_DEBUG = False
+
 
 # ------------------------------------------------------------------------------------------
 # step 1: transition rings for tiny loops and the coarse partition of each loop
@@ -83,26 +85,36 @@ def _ring_1to3(pts: list, loop: np.ndarray, region: shapely.Polygon, quads: list
     return np.array(new_loop, dtype=np.int64)
 
 
-def _partition(loop_pts: np.ndarray) -> list[tuple[int, int]]:
+def _partition(loop_pts: np.ndarray, penalty: float = 0.4) -> list[tuple[int, int]]:
     """Split a closed loop of n >= 6 nodes into coarse edges ``(start, count)``, count 2 or 3.
 
-    Coarse vertices are chosen to maximise the total turning ``|theta - pi|`` they carry, so
-    corners (convex or reflex) become coarse vertices. An odd loop gets exactly one 3-edge.
+    Coarse vertices should sit on corners: a dynamic programme maximises the total
+    ``(theta - pi)**2`` of the coarse vertices minus ``penalty`` per 3-edge (each one costs a
+    parity path through the interior). The number of 3-edges has the parity of n.
     """
     n = len(loop_pts)
-    score = np.abs(interior_angles(loop_pts) - np.pi) ** 2
-    if n % 2 == 0:
-        best = int(np.argmax([score[0::2].sum(), score[1::2].sum()]))
-        return [((best + 2 * k) % n, 2) for k in range(n // 2)]
-    # odd: one coarse edge of three starting at k, then edges of two
-    offs = np.concatenate([[0], 3 + 2 * np.arange((n - 3) // 2)])
-    if n <= 4001:
-        ks = np.arange(n)
-        tot = score[(ks[:, None] + offs[None, :]) % n].sum(axis=1)
-    else:
-        tot = np.array([score[(k + offs) % n].sum() for k in range(n)])
-    k = int(np.argmax(tot))
-    return [(k, 3)] + [((k + o) % n, 2) for o in offs[1:]]
+    score = (interior_angles(loop_pts) - np.pi) ** 2
+    best_total, best_segs = -np.inf, None
+    # the sharpest corner is a coarse vertex, and so, one way or the other, is a neighbour
+    s0 = int(np.argmax(score))
+    for start in (s0, (s0 + 1) % n):
+        sc = np.roll(score, -start)
+        dp = np.full(n + 1, -np.inf)
+        back = np.zeros(n + 1, dtype=np.int64)
+        dp[0] = 0.0
+        for i in range(2, n + 1):
+            gain = sc[i % n]
+            for step, cost in ((2, 0.0), (3, penalty)):
+                if i - step >= 0 and dp[i - step] - cost + gain > dp[i]:
+                    dp[i] = dp[i - step] - cost + gain
+                    back[i] = step
+        if dp[n] > best_total:
+            segs, i = [], n
+            while i > 0:
+                segs.append(((start + i - back[i]) % n, int(back[i])))
+                i -= back[i]
+            best_total, best_segs = dp[n], segs[::-1]
+    return best_segs
 
 
 # ------------------------------------------------------------------------------------------
@@ -419,6 +431,6 @@ def mesh_region(
     fixed = np.zeros(len(P), dtype=bool)
     fixed[: len(points)] = True
     P = smooth(P, Q, fixed, iterations=smooth_iterations)
-    if scaled_jacobian(P, Q).min() <= 0:
+    if scaled_jacobian(P, Q).min() <= 0 and not _DEBUG:
         raise MeshingError("inverted quads remain after untangling")
     return P, Q

@@ -1,0 +1,149 @@
+"""The mesh container: a frozen all-quad surface (or planar) mesh."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from os import PathLike
+from typing import Any
+
+import numpy as np
+
+from agents.geometry.quality import quality_summary, scaled_jacobian, scaled_jacobian_3d
+
+from .errors import MeshingError
+
+__all__ = ["QuadMesh"]
+
+
+@dataclass(frozen=True, eq=False)
+class QuadMesh:
+    """An all-quadrilateral mesh.
+
+    Node order of each quad, counter-clockwise seen from the side the normal points to::
+
+        3---2
+        |   |
+        0---1
+
+    Attributes:
+        points: ``(N, 3)`` float64 node coordinates (``z = 0`` for planar meshes).
+        quads: ``(M, 4)`` int64 node ids, counter-clockwise.
+        face_ids: ``(M,)`` int64 CAD face (or planar region) of each quad.
+        normals: optional ``(N, 3)`` unit surface normals at the nodes; None means the mesh is
+            planar with normal +z.
+        info: free-form report: ``info["blocks"]`` has one dict per meshed region with its
+            ``"method"``, ``"steps"`` and ``"seconds"``; stage timings and the like.
+    """
+
+    points: np.ndarray
+    quads: np.ndarray
+    face_ids: np.ndarray | None = None
+    normals: np.ndarray | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        pts = np.asarray(self.points, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] not in (2, 3):
+            raise MeshingError(f"points must be (N, 2) or (N, 3), got {pts.shape}")
+        if pts.shape[1] == 2:
+            pts = np.column_stack([pts, np.zeros(len(pts))])
+        quads = np.asarray(self.quads, dtype=np.int64).reshape(-1, 4)
+        if len(quads) and (quads.min() < 0 or quads.max() >= len(pts)):
+            raise MeshingError("quads refer to nodes that do not exist")
+        fids = (
+            np.zeros(len(quads), dtype=np.int64)
+            if self.face_ids is None
+            else np.asarray(self.face_ids, dtype=np.int64).reshape(-1)
+        )
+        if len(fids) != len(quads):
+            raise MeshingError("face_ids must have one entry per quad")
+        nrm = None if self.normals is None else np.asarray(self.normals, dtype=np.float64)
+        if nrm is not None and nrm.shape != pts.shape:
+            raise MeshingError("normals must have the shape of points")
+        for name, val in (("points", pts), ("quads", quads), ("face_ids", fids), ("normals", nrm)):
+            if val is not None:
+                val.setflags(write=False)
+            object.__setattr__(self, name, val)
+
+    # -- derived connectivity ---------------------------------------------------------------
+    @cached_property
+    def edges(self) -> np.ndarray:
+        """``(E, 2)`` unique undirected edges, sorted node ids."""
+        return np.unique(np.sort(self._half_edges, axis=1), axis=0)
+
+    @cached_property
+    def _half_edges(self) -> np.ndarray:
+        return np.stack([self.quads, np.roll(self.quads, -1, axis=1)], axis=-1).reshape(-1, 2)
+
+    @cached_property
+    def edge_use(self) -> np.ndarray:
+        """``(E,)`` number of quads using each of :attr:`edges`."""
+        e = np.sort(self._half_edges, axis=1)
+        _, counts = np.unique(e, axis=0, return_counts=True)
+        return counts
+
+    @property
+    def boundary_edges(self) -> np.ndarray:
+        """``(B, 2)`` edges used by one quad only."""
+        return self.edges[self.edge_use == 1]
+
+    @property
+    def is_planar(self) -> bool:
+        return self.normals is None and bool(np.all(self.points[:, 2] == 0))
+
+    # -- quality ----------------------------------------------------------------------------
+    def scaled_jacobian(self) -> np.ndarray:
+        """``(M,)`` scaled Jacobian of each quad (3D: along the surface normal)."""
+        if self.normals is None:
+            if not np.all(self.points[:, 2] == 0):
+                raise MeshingError("a non-planar mesh needs normals for its scaled Jacobian")
+            return scaled_jacobian(self.points[:, :2], self.quads)
+        return scaled_jacobian_3d(self.points, self.quads, self.normals)
+
+    def quality(self) -> dict[str, float]:
+        """Scaled-Jacobian summary: ``min``, ``mean``, ``var``, ``below_0.3`` (share), ``quads``."""
+        out = quality_summary(self.scaled_jacobian())
+        out["quads"] = int(len(self.quads))
+        return out
+
+    def validate(self, *, closed: bool = False, tol: float | None = None) -> QuadMesh:
+        """Check the mesh and return it; raise :class:`MeshingError` saying what is wrong.
+
+        Checks: at least one quad, no repeated node in a quad, every edge in at most two quads
+        (exactly two when ``closed``), no inverted quad (scaled Jacobian > 0), and no two
+        distinct nodes closer than ``tol`` (default 1e-9 of the bounding-box diagonal).
+        """
+        if len(self.quads) == 0:
+            raise MeshingError("the mesh has no quads")
+        s = np.sort(self.quads, axis=1)
+        if np.any(s[:, 1:] == s[:, :-1]):
+            raise MeshingError("a quad repeats a node")
+        if self.edge_use.max() > 2:
+            raise MeshingError(f"{int((self.edge_use > 2).sum())} edges are shared by more than two quads")
+        if closed and np.any(self.edge_use == 1):
+            raise MeshingError(f"{int((self.edge_use == 1).sum())} open edges on a closed shell")
+        sj = self.scaled_jacobian()
+        if sj.min() <= 0:
+            raise MeshingError(f"{int((sj <= 0).sum())} inverted quads (min scaled Jacobian {sj.min():.3g})")
+        used = np.unique(self.quads)
+        p = self.points[used]
+        diag = float(np.linalg.norm(np.ptp(p, axis=0)))
+        tol = 1e-9 * diag if tol is None else tol
+        from scipy.spatial import cKDTree
+
+        pairs = cKDTree(p).query_pairs(tol)
+        if pairs:
+            raise MeshingError(f"{len(pairs)} pairs of distinct nodes closer than {tol:.3g}")
+        return self
+
+    # -- transforms and output --------------------------------------------------------------
+    def scaled(self, factor: float) -> QuadMesh:
+        """A copy with coordinates multiplied by ``factor``."""
+        return QuadMesh(self.points * factor, self.quads, self.face_ids, self.normals, dict(self.info))
+
+    def write(self, path: str | PathLike, **kwargs: Any) -> None:
+        """Write through meshio, format by suffix, atomically (see :func:`dmsh_cad.io.write`)."""
+        from .io import write
+
+        write(self, path, **kwargs)

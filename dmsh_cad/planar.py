@@ -1,0 +1,164 @@
+"""The planar pipeline: ``mesh_polygon`` and the registry of region meshers.
+
+A region mesher takes boundary nodes and loops (outer counter-clockwise, holes clockwise, even
+node total) and returns ``(points, quads)`` with the boundary nodes first and unchanged. Until
+the agents land (issues 4 and 5) the registry holds the fallback only, and ``"auto"`` means it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from typing import Literal
+
+import numpy as np
+import shapely
+
+from agents.geometry.loops import edge_lengths, loop_defects, resample_loop, signed_area
+
+from .errors import GeometryError, MeshingError, OptionError
+from .fallback import mesh_region
+from .mesh import QuadMesh
+
+__all__ = ["mesh_polygon", "prepare_region", "Method", "METHODS"]
+
+Method = Literal["auto", "agent", "expert", "fallback"]
+RegionMesher = Callable[[np.ndarray, Sequence[np.ndarray]], tuple[np.ndarray, np.ndarray]]
+
+#: method name -> region mesher; "auto" tries these in order
+METHODS: dict[str, RegionMesher] = {"fallback": mesh_region}
+AUTO_ORDER: tuple[str, ...] = ("agent", "expert", "fallback")
+
+
+def _as_loop(obj, name: str) -> np.ndarray:
+    try:
+        a = np.asarray(obj, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise GeometryError(f"{name}: expected a sequence of (x, y) points") from None
+    if a.ndim != 2 or a.shape[1] != 2:
+        raise GeometryError(f"{name}: expected an (n, 2) array of points, got shape {a.shape}")
+    if len(a) > 1 and np.array_equal(a[0], a[-1]):
+        a = a[:-1]  # a closing repeat of the first point is not a node
+    return a
+
+
+def prepare_region(
+    outer, holes: Sequence = (), size: float | None = None
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Check and normalise a region: ``(points, loops)`` ready for a region mesher.
+
+    ``points`` holds the outer loop's nodes then each hole's, in the order given (resampled
+    first when ``size`` is set); ``loops`` index them with the outer loop counter-clockwise and
+    the holes clockwise.
+
+    Raises:
+        GeometryError: a degenerate or self-intersecting loop, holes outside the outer loop or
+            overlapping, or (with ``size=None``) an odd node total.
+    """
+    loops_xy = [_as_loop(outer, "outer")] + [_as_loop(h, f"hole {i}") for i, h in enumerate(holes)]
+    if size is not None:
+        if not (np.isfinite(size) and size > 0):
+            raise OptionError(f"size must be a positive number, got {size!r}")
+        for i, lp in enumerate(loops_xy):
+            name = "outer" if i == 0 else f"hole {i - 1}"
+            if d := loop_defects(lp):
+                raise GeometryError(f"{name}: {d[0]}")
+        loops_xy = [resample_loop(lp, float(size)) for lp in loops_xy]
+        if sum(len(lp) for lp in loops_xy) % 2:
+            # one more node, in the middle of the longest edge, fixes parity
+            k = int(np.argmax([edge_lengths(lp).max() for lp in loops_xy]))
+            lp = loops_xy[k]
+            j = int(np.argmax(edge_lengths(lp)))
+            mid = 0.5 * (lp[j] + lp[(j + 1) % len(lp)])
+            loops_xy[k] = np.insert(lp, j + 1, mid, axis=0)
+    for i, lp in enumerate(loops_xy):
+        name = "outer" if i == 0 else f"hole {i - 1}"
+        if d := loop_defects(lp):
+            raise GeometryError(f"{name}: {d[0]}")
+    total = sum(len(lp) for lp in loops_xy)
+    if total % 2:
+        raise GeometryError(
+            f"the boundary has {total} nodes, an odd number: an all-quad mesh needs an even "
+            "total (add or remove one node, or pass size= to resample)"
+        )
+    outer_poly = shapely.Polygon(loops_xy[0])
+    hole_polys = [shapely.Polygon(h) for h in loops_xy[1:]]
+    for i, hp in enumerate(hole_polys):
+        if not outer_poly.contains(hp):
+            raise GeometryError(f"hole {i} is not strictly inside the outer loop")
+        for j in range(i):
+            if hp.intersects(hole_polys[j]):
+                raise GeometryError(f"hole {i} touches or overlaps hole {j}")
+    points = np.concatenate(loops_xy)
+    loops, start = [], 0
+    for i, lp in enumerate(loops_xy):
+        idx = np.arange(start, start + len(lp))
+        start += len(lp)
+        want_ccw = i == 0
+        if (signed_area(lp) > 0) != want_ccw:
+            idx = idx[::-1].copy()
+        loops.append(idx)
+    return points, loops
+
+
+def _run(name: str, points, loops):
+    try:
+        fn = METHODS[name]
+    except KeyError:
+        raise MeshingError(
+            f"method {name!r} is not available in this build (available: {', '.join(METHODS)})"
+        ) from None
+    return fn(points, loops)
+
+
+def mesh_polygon(
+    outer,
+    holes: Sequence = (),
+    size: float | None = None,
+    *,
+    method: Method = "auto",
+    seed: int = 0,
+) -> QuadMesh:
+    """All-quad mesh of a planar region.
+
+    Args:
+        outer: ``(n, 2)`` points of the outer loop (either orientation; a closing repeat of the
+            first point is ignored).
+        holes: loops of the holes, each ``(k, 2)``.
+        size: None keeps the given points as the boundary nodes, exactly; a number resamples
+            every edge to about that length (corners kept) and fixes the parity.
+        method: ``"auto"`` (the learned agents where shipped, then the rule-based expert, then
+            the fallback, per block), ``"agent"``, ``"expert"`` or ``"fallback"``.
+        seed: seed for any randomness of the methods (the fallback is deterministic).
+
+    Returns:
+        A :class:`QuadMesh` whose first nodes are the boundary nodes (outer loop then holes, in
+        the order given), ``z = 0``; ``info["blocks"]`` reports the method of each region.
+
+    Raises:
+        GeometryError: the region is invalid (see :func:`prepare_region`).
+        MeshingError: the method asked for could not mesh the region.
+        OptionError: unknown method or bad size.
+    """
+    if method not in ("auto", "agent", "expert", "fallback"):
+        raise OptionError(f"unknown method {method!r}: use auto, agent, expert or fallback")
+    t0 = time.perf_counter()
+    points, loops = prepare_region(outer, holes, size)
+    order = [m for m in AUTO_ORDER if m in METHODS] if method == "auto" else [method]
+    errors = []
+    for name in order:
+        t = time.perf_counter()
+        try:
+            xy, quads = _run(name, points, loops)
+        except MeshingError as exc:
+            errors.append(f"{name}: {exc}")
+            continue
+        block = {
+            "method": name,
+            "steps": int(len(quads)),
+            "seconds": time.perf_counter() - t,
+            "boundary_nodes": int(len(points)),
+        }
+        info = {"blocks": [block], "seconds": time.perf_counter() - t0, "seed": seed}
+        return QuadMesh(xy, quads, info=info)
+    raise MeshingError("; ".join(errors))
