@@ -36,12 +36,14 @@ from .errors import MeshingError
 
 __all__ = ["mesh_region"]
 
-_DEBUG = False
-
 
 # ------------------------------------------------------------------------------------------
 # step 1: transition rings for tiny loops and the coarse partition of each loop
 # ------------------------------------------------------------------------------------------
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+
 def _ring_1to3(pts: list, loop: np.ndarray, region: shapely.Polygon, quads: list) -> np.ndarray:
     """Add a ring of 1-to-3 transition quads inside ``loop``; return the ring's inner loop."""
     P = np.array([pts[i] for i in loop])
@@ -61,8 +63,12 @@ def _ring_1to3(pts: list, loop: np.ndarray, region: shapely.Polygon, quads: list
     shapely.prepare(region)
     for _ in range(30):
         W = P + d[:, None] * bis
-        inner = shapely.Polygon(W)
-        if inner.is_valid and shapely.LinearRing(W).is_simple and region.contains(shapely.LineString(np.vstack([W, W[:1]]))):
+        ring_ok = np.all(_cross(nxt - P, W - P) > 0) and np.all(_cross(np.roll(W, -1, axis=0) - W, P - W) < 0)
+        if (
+            ring_ok
+            and shapely.LinearRing(W).is_simple
+            and region.contains(shapely.LineString(np.vstack([W, W[:1]])))
+        ):
             break
         d *= 0.6
     else:
@@ -114,6 +120,8 @@ def _partition(loop_pts: np.ndarray, penalty: float = 0.4) -> list[tuple[int, in
                 segs.append(((start + i - back[i]) % n, int(back[i])))
                 i -= back[i]
             best_total, best_segs = dp[n], segs[::-1]
+    if len(best_segs) < 3:  # a coarse loop needs three vertices: plain alternation
+        best_segs = [(0, 3)] * (n % 2) + [((3 * (n % 2) + 2 * k) % n, 2) for k in range(n // 2 - n % 2)]
     return best_segs
 
 
@@ -339,6 +347,11 @@ def mesh_region(
 ) -> tuple[np.ndarray, np.ndarray]:
     """All-quad mesh of a planar region whose boundary node total is even.
 
+    Tries a short cascade of variants and returns the first whose minimum scaled Jacobian
+    reaches 0.2, else the best valid one: the plain method; without recombination (all
+    triangles refined); with a 1-to-3 transition ring inside every loop (which triples a
+    boundary that is coarse for its shape); the ring without recombination.
+
     Args:
         points: ``(n, 2)`` float64 boundary node coordinates.
         loops: index arrays into ``points``: the outer loop counter-clockwise first, then the
@@ -350,23 +363,45 @@ def mesh_region(
         unchanged, and ``(m, 4)`` int64 counter-clockwise quads.
 
     Raises:
-        MeshingError: the node total is odd or the region could not be meshed.
+        MeshingError: the node total is odd or no variant gave a valid mesh.
     """
     points = np.asarray(points, dtype=float)
     loops = [np.asarray(lp, dtype=np.int64) for lp in loops]
     if sum(len(lp) for lp in loops) % 2:
         raise MeshingError("the boundary node total is odd")
-    region = shapely.Polygon(points[loops[0]], [points[h] for h in loops[1:]])
-    pts: list[np.ndarray] = [p for p in points]
-    quads: list[list[int]] = []
-    # a single convex quad needs nothing more
-    if len(loops) == 1 and len(loops[0]) == 4:
+    if len(loops) == 1 and len(loops[0]) == 4:  # a single convex quad needs nothing more
         q = loops[0]
         if scaled_jacobian(points, q[None])[0] > 0.3:
             return points.copy(), q[None].copy()
+    # a convex corner of angle theta caps the quality of the quad covering it at sin(theta)
+    ang = np.concatenate([interior_angles(points[lp]) for lp in loops])
+    good_enough = min(0.2, 0.8 * float(np.sin(np.clip(ang, 1e-3, np.pi / 2)).min()))
+    best, best_q, errors = None, -np.inf, []
+    for ring_all, recombine in ((False, True), (False, False), (True, True), (True, False)):
+        try:
+            P, Q = _attempt(points, loops, ring_all, recombine, smooth_iterations)
+        except MeshingError as exc:
+            errors.append(str(exc))
+            continue
+        q = float(scaled_jacobian(P, Q).min())
+        if q > best_q:
+            best, best_q = (P, Q), q
+        if q >= good_enough:
+            break
+    if best is None or best_q <= 0:
+        raise MeshingError(
+            "no variant gave a valid mesh" + (f" ({errors[-1]})" if errors else " (inverted quads)")
+        )
+    return best
+
+
+def _attempt(points, loops, ring_all: bool, recombine: bool, smooth_iterations: int):
+    region = shapely.Polygon(points[loops[0]], [points[h] for h in loops[1:]])
+    pts: list[np.ndarray] = [p for p in points]
+    quads: list[list[int]] = []
     work = []
     for lp in loops:
-        work.append(_ring_1to3(pts, lp, region, quads) if len(lp) < 6 else lp)
+        work.append(_ring_1to3(pts, lp, region, quads) if (ring_all or len(lp) < 6) else lp)
     P = np.array(pts)
 
     # coarse vertices and the fine nodes of each coarse boundary edge
@@ -393,16 +428,15 @@ def mesh_region(
     if not cpoly.is_valid:
         raise MeshingError("the coarse boundary is not a valid region (boundary too coarse here)")
     size = _size_field(C, cl_idx)
-    fine_bnd = shapely.MultiLineString(
-        [np.vstack([P[lp], P[lp[:1]]]) for lp in work]
-    )
-    shapely.prepare(region)
+    fine_region = shapely.Polygon(P[work[0]], [P[h] for h in work[1:]])
+    fine_bnd = shapely.MultiLineString([np.vstack([P[lp], P[lp[:1]]]) for lp in work])
+    shapely.prepare(fine_region)
     shapely.prepare(fine_bnd)
 
     def accept(p: np.ndarray) -> bool:
         h = float(size(p[None])[0])
         pt = shapely.Point(p)
-        return bool(region.contains(pt)) and fine_bnd.distance(pt) > 0.4 * h
+        return bool(fine_region.contains(pt)) and fine_bnd.distance(pt) > 0.4 * h
 
     CP, tris = triangulate_region(C, cl_idx, size=size, accept=accept)
     n_c = len(coarse_ids)
@@ -411,8 +445,10 @@ def mesh_region(
     pts.extend(CP[n_c:])
     P = np.array(pts)
     tris_f = fid[tris]
-    fixed_edges = set(bnd_nodes)
-    cq, ct = _recombine(P, tris_f, fixed_edges, min_quality=0.55)
+    if recombine:
+        cq, ct = _recombine(P, tris_f, set(bnd_nodes), min_quality=0.55)
+    else:
+        cq, ct = [], [list(t) for t in tris_f]
     elems = cq + ct
     for e in elems:
         for i in range(len(e)):
@@ -431,6 +467,4 @@ def mesh_region(
     fixed = np.zeros(len(P), dtype=bool)
     fixed[: len(points)] = True
     P = smooth(P, Q, fixed, iterations=smooth_iterations)
-    if scaled_jacobian(P, Q).min() <= 0 and not _DEBUG:
-        raise MeshingError("inverted quads remain after untangling")
     return P, Q

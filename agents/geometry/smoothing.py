@@ -154,12 +154,20 @@ def angle_based_smooth(
     return pts
 
 
-def _local_min(pts, quads, qs, i, p):
-    old = pts[i].copy()
-    pts[i] = p
-    v = corner_jacobians(pts, quads[qs]).min()
-    pts[i] = old
-    return v
+def _ring_quality(pts: np.ndarray, ring: np.ndarray, i: int, cands: np.ndarray) -> np.ndarray:
+    """``(c,)`` min corner scaled Jacobian of the quads ``ring`` with node i at each candidate."""
+    P = np.broadcast_to(pts[ring], (len(cands),) + ring.shape + (2,)).copy()
+    mask = ring == i
+    P[:, mask] = cands[:, None, :]
+    e1 = np.roll(P, -1, axis=2) - P
+    e2 = np.roll(P, 1, axis=2) - P
+    crs = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
+    den = np.sqrt((e1 * e1).sum(-1) * (e2 * e2).sum(-1))
+    sj = np.where(den > 0, crs / np.where(den > 0, den, 1.0), -1.0)
+    return sj.reshape(len(cands), -1).min(axis=1)
+
+
+_DIRS = np.array([[np.cos(t), np.sin(t)] for t in np.linspace(0, 2 * np.pi, 8, endpoint=False)])
 
 
 def optimize_nodes(
@@ -168,24 +176,25 @@ def optimize_nodes(
     fixed: np.ndarray,
     nodes: np.ndarray | None = None,
     sweeps: int = 3,
+    below: float = 0.5,
 ) -> np.ndarray:
     """Move free nodes one by one to maximise the minimum scaled Jacobian of their quads.
 
     A compass search (8 directions, step shrinking from a third of the local edge length) from
-    the current position, the neighbours' mean and the parallelogram completions. Works on
-    inverted elements too, so it also untangles.
+    the best of the current position, the neighbours' mean and the parallelogram completions.
+    Works on inverted elements too, so it also untangles.
 
     Args:
-        nodes: which nodes to visit (default: every free node of a quad below 0.5).
+        nodes: which nodes to visit (default: every free node of a quad below ``below``).
+        sweeps: passes over the nodes (stops early when nothing moves).
     """
     pts = np.array(points, dtype=float)
     fixed = np.asarray(fixed, dtype=bool)
     ptr, idx = node_quads(len(pts), quads)
-    dirs = np.array([[np.cos(t), np.sin(t)] for t in np.linspace(0, 2 * np.pi, 8, endpoint=False)])
     for _ in range(sweeps):
         if nodes is None:
             sj = scaled_jacobian(pts, quads)
-            visit = np.unique(quads[sj < 0.5])
+            visit = np.unique(quads[sj < below])
         else:
             visit = np.asarray(nodes)
         visit = visit[~fixed[visit]]
@@ -202,22 +211,21 @@ def optimize_nodes(
             a = ring[r, (k + 1) % 4]
             d = ring[r, (k + 2) % 4]
             b = ring[r, (k + 3) % 4]
-            starts = [pts[i], 0.5 * (pts[a] + pts[b]).mean(axis=0), (pts[a] + pts[b] - pts[d]).mean(axis=0)]
-            best_p = pts[i].copy()
-            best = _local_min(pts, quads, qs, i, best_p)
-            for s0 in starts[1:]:
-                v = _local_min(pts, quads, qs, i, s0)
-                if v > best:
-                    best, best_p = v, s0
-            h = np.mean(np.linalg.norm(pts[a] - pts[i], axis=1)) / 3.0
-            while h > 1e-3 * np.mean(np.linalg.norm(pts[a] - pts[i], axis=1)) + 1e-300:
-                moved = False
-                for dvec in dirs:
-                    cand = best_p + h * dvec
-                    v = _local_min(pts, quads, qs, i, cand)
-                    if v > best + 1e-12:
-                        best, best_p, moved = v, cand, True
-                if not moved:
+            starts = np.array(
+                [pts[i], 0.5 * (pts[a] + pts[b]).mean(axis=0), (pts[a] + pts[b] - pts[d]).mean(axis=0)]
+            )
+            vals = _ring_quality(pts, ring, i, starts)
+            j = int(np.argmax(vals))
+            best, best_p = float(vals[j]), starts[j]
+            scale = float(np.mean(np.linalg.norm(pts[a] - pts[i], axis=1)))
+            h = scale / 3.0
+            while h > 5e-3 * scale:
+                cands = best_p + h * _DIRS
+                vals = _ring_quality(pts, ring, i, cands)
+                j = int(np.argmax(vals))
+                if vals[j] > best + 1e-12:
+                    best, best_p = float(vals[j]), cands[j]
+                else:
                     h *= 0.5
             if np.any(best_p != pts[i]):
                 pts[i] = best_p
