@@ -44,8 +44,14 @@ def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
 
 
-def _ring_1to3(pts: list, loop: np.ndarray, region: shapely.Polygon, quads: list) -> np.ndarray:
-    """Add a ring of 1-to-3 transition quads inside ``loop``; return the ring's inner loop."""
+def _ring_1to3(
+    pts: list, loop: np.ndarray, region: shapely.Polygon, quads: list, taken: list
+) -> np.ndarray:
+    """Add a ring of 1-to-3 transition quads inside ``loop``; return the ring's inner loop.
+
+    ``taken`` holds the polygons of rings already built (the new ring must stay clear of them);
+    the new ring's polygon is appended to it.
+    """
     P = np.array([pts[i] for i in loop])
     n = len(loop)
     nxt = np.roll(P, -1, axis=0)
@@ -60,15 +66,25 @@ def _ring_1to3(pts: list, loop: np.ndarray, region: shapely.Polygon, quads: list
     half = 0.5 * (np.pi - np.arccos(np.clip((n0 * n1).sum(1), -1, 1)))
     lmin = np.minimum(np.linalg.norm(nxt - P, axis=1), np.linalg.norm(P - prv, axis=1))
     d = 0.3 * lmin / np.maximum(np.sin(np.maximum(half, 0.2)), 0.2)
+    # leave room for the rings of the other loops: at most a third of the clearance to them
+    others = [shapely.LinearRing(r.coords) for r in [region.exterior, *region.interiors]]
+    own = shapely.LinearRing(P)
+    others = [o for o in others if not o.equals(own)]
+    if others:
+        clear = shapely.distance(shapely.points(P), shapely.union_all(others))
+        d = np.minimum(d, clear / 3.0)
     shapely.prepare(region)
     for _ in range(30):
         W = P + d[:, None] * bis
         ring_ok = np.all(_cross(nxt - P, W - P) > 0) and np.all(_cross(np.roll(W, -1, axis=0) - W, P - W) < 0)
+        band = shapely.Polygon(np.vstack([P, P[:1]]), [np.vstack([W, W[:1]])]).buffer(0)
         if (
             ring_ok
             and shapely.LinearRing(W).is_simple
             and region.contains(shapely.LineString(np.vstack([W, W[:1]])))
+            and not any(band.intersects(t) for t in taken)
         ):
+            taken.append(band)
             break
         d *= 0.6
     else:
@@ -91,7 +107,9 @@ def _ring_1to3(pts: list, loop: np.ndarray, region: shapely.Polygon, quads: list
     return np.array(new_loop, dtype=np.int64)
 
 
-def _partition(loop_pts: np.ndarray, penalty: float = 0.4) -> list[tuple[int, int]]:
+def _partition(
+    loop_pts: np.ndarray, penalty: float = 0.4, bonus: np.ndarray | None = None
+) -> list[tuple[int, int]]:
     """Split a closed loop of n >= 6 nodes into coarse edges ``(start, count)``, count 2 or 3.
 
     Coarse vertices should sit on corners: a dynamic programme maximises the total
@@ -100,6 +118,8 @@ def _partition(loop_pts: np.ndarray, penalty: float = 0.4) -> list[tuple[int, in
     """
     n = len(loop_pts)
     score = (interior_angles(loop_pts) - np.pi) ** 2
+    if bonus is not None:
+        score = score + bonus
     best_total, best_segs = -np.inf, None
     # the sharpest corner is a coarse vertex, and so, one way or the other, is a neighbour
     s0 = int(np.argmax(score))
@@ -123,6 +143,51 @@ def _partition(loop_pts: np.ndarray, penalty: float = 0.4) -> list[tuple[int, in
     if len(best_segs) < 3:  # a coarse loop needs three vertices: plain alternation
         best_segs = [(0, 3)] * (n % 2) + [((3 * (n % 2) + 2 * k) % n, 2) for k in range(n // 2 - n % 2)]
     return best_segs
+
+
+def _bad_chords(P: np.ndarray, work, segs_all) -> list[tuple[int, int, int]]:
+    """Coarse boundary edges ``(loop, start, count)`` whose chord meets another chord (other
+    than at a shared end) or a fine boundary edge of another stretch."""
+    chords, meta, ends = [], [], []
+    for li, (lp, segs) in enumerate(zip(work, segs_all)):
+        for start, c in segs:
+            a, b = int(lp[start]), int(lp[(start + c) % len(lp)])
+            chords.append((P[a], P[b]))
+            meta.append((li, start, c))
+            ends.append({a, b})
+    fine, fine_owner = [], []
+    for k, (li, start, c) in enumerate(meta):
+        lp = work[li]
+        for j in range(c):
+            fine.append((P[lp[(start + j) % len(lp)]], P[lp[(start + j + 1) % len(lp)]]))
+            fine_owner.append(k)
+    cg = shapely.linestrings(np.array(chords))
+    fg = shapely.linestrings(np.array(fine))
+    fine_owner = np.array(fine_owner)
+    bad = set()
+    i, j = shapely.STRtree(cg).query(cg, predicate="intersects")
+    for a, b in zip(i, j):
+        if a < b:
+            shared = ends[a] & ends[b]
+            if not shared or not shapely.intersection(cg[a], cg[b]).equals(
+                shapely.Point(P[next(iter(shared))])
+            ):
+                bad.update((a, b))
+    i, j = shapely.STRtree(fg).query(cg, predicate="intersects")
+    for a, f in zip(i, j):
+        owner = fine_owner[f]
+        if owner == a:
+            continue
+        inter = shapely.intersection(cg[a], fg[f])
+        shared = ends[a] & ends[owner]
+        if shared and all(inter.equals(shapely.Point(P[v])) for v in shared) and not inter.is_empty:
+            continue
+        if shared and inter.geom_type == "Point" and any(
+            inter.equals(shapely.Point(P[v])) for v in shared
+        ):
+            continue
+        bad.add(a)
+    return [meta[k] for k in sorted(bad)]
 
 
 # ------------------------------------------------------------------------------------------
@@ -378,6 +443,8 @@ def mesh_region(
     good_enough = min(0.2, 0.8 * float(np.sin(np.clip(ang, 1e-3, np.pi / 2)).min()))
     best, best_q, errors = None, -np.inf, []
     for ring_all, recombine in ((False, True), (False, False), (True, True), (True, False)):
+        if ring_all and best_q > 0.05:
+            break  # the rings help boundaries too coarse for their shape, not merely uneven ones
         try:
             P, Q = _attempt(points, loops, ring_all, recombine, smooth_iterations)
         except MeshingError as exc:
@@ -399,18 +466,30 @@ def _attempt(points, loops, ring_all: bool, recombine: bool, smooth_iterations: 
     region = shapely.Polygon(points[loops[0]], [points[h] for h in loops[1:]])
     pts: list[np.ndarray] = [p for p in points]
     quads: list[list[int]] = []
-    work = []
+    work, taken = [], []
     for lp in loops:
-        work.append(_ring_1to3(pts, lp, region, quads) if (ring_all or len(lp) < 6) else lp)
+        ring = ring_all or len(lp) < 6
+        work.append(_ring_1to3(pts, lp, region, quads, taken) if ring else lp)
     P = np.array(pts)
 
-    # coarse vertices and the fine nodes of each coarse boundary edge
+    # coarse vertices and the fine nodes of each coarse boundary edge; a chord that crosses
+    # another chord or another loop's boundary has its middle nodes made coarse vertices
+    bonus = [np.zeros(len(lp)) for lp in work]
+    for _fix in range(6):
+        segs_all = [_partition(P[lp], bonus=b) for lp, b in zip(work, bonus)]
+        bad = _bad_chords(P, work, segs_all)
+        if not bad:
+            break
+        for li, start, c in bad:
+            for j in range(1, c):
+                bonus[li][(start + j) % len(work[li])] += 10.0
+    else:
+        raise MeshingError("the coarse boundary is not a valid region (boundary too coarse here)")
     coarse_ids: list[int] = []
     coarse_loops = []
     bnd_nodes: dict[tuple[int, int], list[int]] = {}
     count: dict[tuple[int, int], int] = {}
-    for lp in work:
-        segs = _partition(P[lp])
+    for lp, segs in zip(work, segs_all):
         cl = []
         for start, c in segs:
             ids = [int(lp[(start + j) % len(lp)]) for j in range(c + 1)]
@@ -424,9 +503,6 @@ def _attempt(points, loops, ring_all: bool, recombine: bool, smooth_iterations: 
     cid = {f: k for k, f in enumerate(coarse_ids)}
     C = P[coarse_ids]
     cl_idx = [np.array([cid[f] for f in cl]) for cl in coarse_loops]
-    cpoly = shapely.Polygon(C[cl_idx[0]], [C[h] for h in cl_idx[1:]])
-    if not cpoly.is_valid:
-        raise MeshingError("the coarse boundary is not a valid region (boundary too coarse here)")
     size = _size_field(C, cl_idx)
     fine_region = shapely.Polygon(P[work[0]], [P[h] for h in work[1:]])
     fine_bnd = shapely.MultiLineString([np.vstack([P[lp], P[lp[:1]]]) for lp in work])

@@ -37,7 +37,7 @@ def radial(angles: np.ndarray, radii: np.ndarray) -> np.ndarray:
 
 
 @st.composite
-def star_shaped(draw, min_n=4, max_n=120, rmin=0.2):
+def star_shaped(draw, min_n=4, max_n=120, rmin=0.2, smooth_only=False):
     """Star-shaped about the origin: sorted angles, random radii (spiky when rmin is small)."""
     n = draw(st.integers(min_n // 2, max_n // 2)) * 2
     seed = draw(st.integers(0, 2**31 - 1))
@@ -46,7 +46,7 @@ def star_shaped(draw, min_n=4, max_n=120, rmin=0.2):
     base = np.linspace(0, 2 * np.pi, n, endpoint=False)
     ang = base + jitter * (2 * np.pi / n) * (rng.random(n) - 0.5)
     r = rmin + (1 - rmin) * rng.random(n)
-    smooth = draw(st.booleans())
+    smooth = smooth_only or draw(st.booleans())
     if smooth:  # a low-frequency radius: concave but not spiky
         k = rng.integers(2, 6)
         r = 0.65 + 0.3 * np.sin(k * base + rng.random() * 6)

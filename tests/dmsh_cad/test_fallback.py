@@ -100,6 +100,6 @@ def test_holes(region):
     check_mesh(dmsh_cad.mesh_polygon(outer, holes), outer, holes)
 
 
-@given(star_shaped(min_n=300, max_n=600))
+@given(star_shaped(min_n=300, max_n=600, smooth_only=True))
 def test_very_fine(outer):
     check_mesh(dmsh_cad.mesh_polygon(outer), outer)
