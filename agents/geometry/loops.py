@@ -76,15 +76,14 @@ def loop_defects(loop: np.ndarray, rel_tol: float = 1e-9) -> list[str]:
     if len(short):
         out.append(f"zero-length edge after point {int(short[0])} (repeated point)")
         return out
-    if abs(signed_area(loop)) <= rel_tol * scale * scale:
-        out.append("loop has zero area")
-        return out
     from .predicates import self_intersections
 
     pairs = self_intersections(loop)
     if len(pairs):
         i, j = pairs[0]
         out.append(f"loop self-intersects: edge {int(i)} meets edge {int(j)}")
+    elif abs(signed_area(loop)) <= rel_tol * scale * scale:
+        out.append("loop has zero area")
     return out
 
 

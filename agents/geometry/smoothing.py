@@ -159,12 +159,16 @@ def _ring_quality(pts: np.ndarray, ring: np.ndarray, i: int, cands: np.ndarray) 
     P = np.broadcast_to(pts[ring], (len(cands),) + ring.shape + (2,)).copy()
     mask = ring == i
     P[:, mask] = cands[:, None, :]
-    e1 = np.roll(P, -1, axis=2) - P
-    e2 = np.roll(P, 1, axis=2) - P
+    nxt = P[:, :, [1, 2, 3, 0]]
+    prv = P[:, :, [3, 0, 1, 2]]
+    e1 = nxt - P
+    e2 = prv - P
     crs = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
     den = np.sqrt((e1 * e1).sum(-1) * (e2 * e2).sum(-1))
     sj = np.where(den > 0, crs / np.where(den > 0, den, 1.0), -1.0)
-    return sj.reshape(len(cands), -1).min(axis=1)
+    sj = sj.reshape(len(cands), -1)
+    # the worst corner decides; the mean breaks near-ties toward better quads overall
+    return sj.min(axis=1) + 0.2 * sj.mean(axis=1)
 
 
 _DIRS = np.array([[np.cos(t), np.sin(t)] for t in np.linspace(0, 2 * np.pi, 8, endpoint=False)])
@@ -219,11 +223,13 @@ def optimize_nodes(
             best, best_p = float(vals[j]), starts[j]
             scale = float(np.mean(np.linalg.norm(pts[a] - pts[i], axis=1)))
             h = scale / 3.0
-            while h > 5e-3 * scale:
+            for _step in range(40):
+                if h <= 5e-3 * scale:
+                    break
                 cands = best_p + h * _DIRS
                 vals = _ring_quality(pts, ring, i, cands)
                 j = int(np.argmax(vals))
-                if vals[j] > best + 1e-12:
+                if vals[j] > best + 1e-6:
                     best, best_p = float(vals[j]), cands[j]
                 else:
                     h *= 0.5
@@ -255,4 +261,4 @@ def smooth(
     pts = laplacian_smooth(pts, quads, fixed, iterations=iterations // 2 + 1)
     pts = angle_based_smooth(pts, quads, fixed, iterations=iterations)
     pts = untangle(pts, quads, fixed)
-    return optimize_nodes(pts, quads, fixed, sweeps=3)
+    return optimize_nodes(pts, quads, fixed, sweeps=3, below=0.7)
