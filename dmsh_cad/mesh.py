@@ -30,8 +30,9 @@ class QuadMesh:
         points: ``(N, 3)`` float64 node coordinates (``z = 0`` for planar meshes).
         quads: ``(M, 4)`` int64 node ids, counter-clockwise.
         face_ids: ``(M,)`` int64 CAD face (or planar region) of each quad.
-        normals: optional ``(N, 3)`` unit surface normals at the nodes; None means the mesh is
-            planar with normal +z.
+        normals: optional ``(M, 4, 3)`` unit outward surface normal at each quad corner (a node
+            on a sharp CAD edge has one normal per face); None means the mesh is planar with
+            normal +z.
         info: free-form report: ``info["blocks"]`` has one dict per meshed region with its
             ``"method"``, ``"steps"`` and ``"seconds"``; stage timings and the like.
     """
@@ -59,8 +60,8 @@ class QuadMesh:
         if len(fids) != len(quads):
             raise MeshingError("face_ids must have one entry per quad")
         nrm = None if self.normals is None else np.asarray(self.normals, dtype=np.float64)
-        if nrm is not None and nrm.shape != pts.shape:
-            raise MeshingError("normals must have the shape of points")
+        if nrm is not None and nrm.shape != (len(quads), 4, 3):
+            raise MeshingError("normals must be (M, 4, 3): one per quad corner")
         for name, val in (("points", pts), ("quads", quads), ("face_ids", fids), ("normals", nrm)):
             if val is not None:
                 val.setflags(write=False)
@@ -91,6 +92,16 @@ class QuadMesh:
     @property
     def is_planar(self) -> bool:
         return self.normals is None and bool(np.all(self.points[:, 2] == 0))
+
+    def face_quality(self) -> dict[int, dict[str, float]]:
+        """:meth:`quality` per face id."""
+        sj = self.scaled_jacobian()
+        out = {}
+        for f in np.unique(self.face_ids):
+            s = quality_summary(sj[self.face_ids == f])
+            s["quads"] = int((self.face_ids == f).sum())
+            out[int(f)] = s
+        return out
 
     # -- quality ----------------------------------------------------------------------------
     def scaled_jacobian(self) -> np.ndarray:
@@ -140,7 +151,9 @@ class QuadMesh:
     # -- transforms and output --------------------------------------------------------------
     def scaled(self, factor: float) -> QuadMesh:
         """A copy with coordinates multiplied by ``factor``."""
-        return QuadMesh(self.points * factor, self.quads, self.face_ids, self.normals, dict(self.info))
+        return QuadMesh(
+            self.points * factor, self.quads, self.face_ids, self.normals, dict(self.info)
+        )
 
     def write(self, path: str | PathLike, **kwargs: Any) -> None:
         """Write through meshio, format by suffix, atomically (see :func:`dmsh_cad.io.write`)."""

@@ -1,5 +1,33 @@
 """The CAD-kernel side of dmsh-cad: the only package that imports OCP.
 
-Loading STEP files and CadQuery/build123d shapes, topology extraction, edge sampling and UV
-evaluation arrive with the surface-pipeline issue; this package is empty until then.
+It hands back plain numpy dataclasses (:mod:`occ_bridge.model`); OCP is imported lazily inside
+the functions, so importing this package is cheap.
 """
+
+from ._occ import (
+    OccError,
+    extract_model,
+    face_uv_loops,
+    load_shape,
+    load_step,
+    sample_edge,
+    surface_metric,
+    surface_normals,
+    uv_to_xyz,
+)
+from .model import BRepModel, EdgeData, FaceData
+
+__all__ = [
+    "OccError",
+    "BRepModel",
+    "EdgeData",
+    "FaceData",
+    "extract_model",
+    "face_uv_loops",
+    "load_shape",
+    "load_step",
+    "sample_edge",
+    "surface_metric",
+    "surface_normals",
+    "uv_to_xyz",
+]

@@ -1,0 +1,350 @@
+"""Everything that touches OCP: loading, topology walk, sampling, UV evaluation.
+
+The rest of the project sees only :mod:`occ_bridge.model` dataclasses and numpy arrays.
+UV convention, once for the whole project: ``uv`` are the native surface parameters of the
+face explored FORWARD; an outer wire runs counter-clockwise in UV, holes clockwise; the natural
+normal is ``Su x Sv`` and :attr:`FaceData.reversed` says when the outward normal is its opposite.
+"""
+
+from __future__ import annotations
+
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .model import BRepModel, EdgeData, FaceData
+
+__all__ = [
+    "OccError",
+    "load_step",
+    "load_shape",
+    "extract_model",
+    "sample_edge",
+    "face_uv_loops",
+    "uv_to_xyz",
+    "surface_normals",
+    "surface_metric",
+]
+
+
+class OccError(ValueError):
+    """Bad CAD input (unreadable file, empty shape, unsupported object)."""
+
+
+_SURF = {
+    "GeomAbs_Plane": "plane",
+    "GeomAbs_Cylinder": "cylinder",
+    "GeomAbs_Cone": "cone",
+    "GeomAbs_Sphere": "sphere",
+    "GeomAbs_Torus": "torus",
+    "GeomAbs_BezierSurface": "bezier",
+    "GeomAbs_BSplineSurface": "bspline",
+    "GeomAbs_SurfaceOfRevolution": "revolution",
+    "GeomAbs_SurfaceOfExtrusion": "extrusion",
+    "GeomAbs_OffsetSurface": "offset",
+    "GeomAbs_OtherSurface": "other",
+}
+
+
+def load_step(path: str | PathLike):
+    """Read a STEP file into one ``TopoDS_Shape`` (all roots, as a compound when several)."""
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.STEPControl import STEPControl_Reader
+
+    path = Path(path)
+    if not path.is_file():
+        raise OccError(f"no such file: {path}")
+    with open(path, "rb") as fh:
+        head = fh.read(64)
+    if b"ISO-10303-21" not in head:
+        raise OccError(f"{path.name} is not a STEP file (no ISO-10303-21 header)")
+    reader = STEPControl_Reader()
+    if reader.ReadFile(str(path)) != IFSelect_RetDone:
+        raise OccError(f"cannot read {path.name} as STEP")
+    reader.TransferRoots()
+    shape = reader.OneShape()
+    if shape is None or shape.IsNull():
+        raise OccError(f"{path.name} holds no shape")
+    return shape
+
+
+def load_shape(obj: Any):
+    """A ``TopoDS_Shape`` from a TopoDS shape, a CadQuery Workplane/Shape or a build123d shape."""
+    from OCP.TopoDS import TopoDS_Shape
+
+    if isinstance(obj, TopoDS_Shape):
+        shape = obj
+    elif hasattr(obj, "wrapped") and isinstance(obj.wrapped, TopoDS_Shape):  # cq / build123d
+        shape = obj.wrapped
+    elif hasattr(obj, "vals") and hasattr(obj, "toOCC"):  # cq.Workplane
+        vals = [v for v in obj.vals() if hasattr(v, "wrapped")]
+        if not vals:
+            raise OccError("the Workplane holds no shape")
+        if len(vals) == 1:
+            shape = vals[0].wrapped
+        else:
+            import cadquery as cq
+
+            shape = cq.Compound.makeCompound(vals).wrapped
+    elif hasattr(obj, "part") and hasattr(obj.part, "wrapped"):  # build123d BuildPart
+        shape = obj.part.wrapped
+    else:
+        raise OccError(f"cannot mesh an object of type {type(obj).__name__}")
+    if shape is None or shape.IsNull():
+        raise OccError("the shape is empty")
+    return shape
+
+
+def _index_map(shape, kind):
+    from OCP.TopExp import TopExp
+    from OCP.TopTools import TopTools_IndexedMapOfShape
+
+    m = TopTools_IndexedMapOfShape()
+    TopExp.MapShapes_s(shape, kind, m)
+    return m
+
+
+def extract_model(shape, curvature_samples: int = 9) -> BRepModel:
+    """Walk a shape's faces, wires, edges and vertices into a :class:`BRepModel`."""
+    from OCP.Bnd import Bnd_Box
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Surface
+    from OCP.BRepBndLib import BRepBndLib
+    from OCP.BRepGProp import BRepGProp
+    from OCP.BRepLProp import BRepLProp_CLProps
+    from OCP.BRepTools import BRepTools, BRepTools_WireExplorer
+    from OCP.GCPnts import GCPnts_AbscissaPoint
+    from OCP.GProp import GProp_GProps
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_FORWARD, TopAbs_REVERSED, TopAbs_VERTEX, TopAbs_WIRE
+    from OCP.TopExp import TopExp, TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    fmap = _index_map(shape, TopAbs_FACE)
+    emap = _index_map(shape, TopAbs_EDGE)
+    vmap = _index_map(shape, TopAbs_VERTEX)
+    if fmap.Extent() == 0:
+        raise OccError("the shape has no faces")
+    verts = np.array(
+        [
+            (lambda p: (p.X(), p.Y(), p.Z()))(BRep_Tool.Pnt_s(TopoDS.Vertex_s(vmap.FindKey(i))))
+            for i in range(1, vmap.Extent() + 1)
+        ],
+        dtype=float,
+    ).reshape(-1, 3)
+    faces, face_handles = [], []
+    edge_faces: dict[int, list[int]] = {}
+    seam_edges: set[int] = set()
+    for fi in range(fmap.Extent()):
+        f = TopoDS.Face_s(fmap.FindKey(fi + 1))
+        ff = TopoDS.Face_s(f.Oriented(TopAbs_FORWARD))
+        ad = BRepAdaptor_Surface(ff)
+        umin, umax, vmin, vmax = BRepTools.UVBounds_s(ff)
+        outer = BRepTools.OuterWire_s(ff)
+        wires = []
+        wexp = TopExp_Explorer(ff, TopAbs_WIRE)
+        wire_list = []
+        while wexp.More():
+            w = TopoDS.Wire_s(wexp.Current())
+            wire_list.append(w)
+            wexp.Next()
+        wire_list.sort(key=lambda w: 0 if w.IsSame(outer) else 1)
+        for w in wire_list:
+            uses = []
+            ex = BRepTools_WireExplorer(w, ff)
+            while ex.More():
+                e = ex.Current()
+                ei = emap.FindIndex(e) - 1
+                uses.append((ei, e.Orientation() == TopAbs_REVERSED))
+                ex.Next()
+            if not uses:
+                continue
+            wires.append(tuple(uses))
+            counts: dict[int, int] = {}
+            for ei, _ in uses:
+                counts[ei] = counts.get(ei, 0) + 1
+            for ei, c in counts.items():
+                edge_faces.setdefault(ei, []).append(fi)
+                if c > 1:
+                    seam_edges.add(ei)
+        props = GProp_GProps()
+        BRepGProp.SurfaceProperties_s(f, props)
+        faces.append(
+            FaceData(
+                index=fi,
+                surface=_SURF.get(str(ad.GetType()).split(".")[-1], "other"),
+                reversed=f.Orientation() == TopAbs_REVERSED,
+                uv_bounds=(umin, umax, vmin, vmax),
+                wires=tuple(wires),
+                area=float(props.Mass()),
+            )
+        )
+        face_handles.append(ff)
+    edges, edge_handles = [], []
+    for ei in range(emap.Extent()):
+        e = TopoDS.Edge_s(emap.FindKey(ei + 1))
+        ef = TopoDS.Edge_s(e.Oriented(TopAbs_FORWARD))
+        deg = bool(BRep_Tool.Degenerated_s(ef))
+        v0, v1 = TopExp.FirstVertex_s(ef), TopExp.LastVertex_s(ef)
+        vi = (vmap.FindIndex(v0) - 1, vmap.FindIndex(v1) - 1)
+        if deg:
+            t0, t1 = BRep_Tool.Range_s(ef)
+            length, curv = 0.0, np.zeros(curvature_samples)
+        else:
+            c = BRepAdaptor_Curve(ef)
+            t0, t1 = c.FirstParameter(), c.LastParameter()
+            length = float(GCPnts_AbscissaPoint.Length_s(c))
+            lp = BRepLProp_CLProps(c, 2, 1e-9)
+            curv = []
+            for t in np.linspace(t0, t1, curvature_samples):
+                lp.SetParameter(float(t))
+                curv.append(lp.Curvature() if lp.IsTangentDefined() else 0.0)
+            curv = np.array(curv)
+        edges.append(
+            EdgeData(
+                index=ei,
+                length=length,
+                vertices=vi,
+                faces=tuple(edge_faces.get(ei, ())),
+                degenerate=deg,
+                seam=ei in seam_edges,
+                t_range=(float(t0), float(t1)),
+                curvature=curv,
+            )
+        )
+        edge_handles.append(ef)
+    box = Bnd_Box()
+    BRepBndLib.Add_s(shape, box)
+    xmin, ymin, zmin, xmax, ymax, zmax = box.Get()
+    return BRepModel(
+        faces=tuple(faces),
+        edges=tuple(edges),
+        vertices=verts,
+        bbox=np.array([[xmin, ymin, zmin], [xmax, ymax, zmax]]),
+        handles={"shape": shape, "faces": face_handles, "edges": edge_handles},
+    )
+
+
+def sample_edge(model: BRepModel, edge: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` segments of equal 3D length along an edge, in its FORWARD direction.
+
+    Returns:
+        ``(t, xyz)``: ``(n+1,)`` curve parameters and ``(n+1, 3)`` points; the ends are the
+        edge's vertices (degenerate edges: parameters evenly spaced, all points the vertex).
+    """
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+    from OCP.GCPnts import GCPnts_AbscissaPoint
+
+    ed = model.edges[edge]
+    t0, t1 = ed.t_range
+    if ed.degenerate:
+        t = np.linspace(t0, t1, n + 1)
+        return t, np.repeat(model.vertices[ed.vertices[0]][None], n + 1, axis=0)
+    c = BRepAdaptor_Curve(model.handles["edges"][edge])
+    t = [t0]
+    step = ed.length / n
+    for k in range(1, n):
+        a = GCPnts_AbscissaPoint(c, step * k, t0)
+        t.append(a.Parameter() if a.IsDone() else t0 + (t1 - t0) * k / n)
+    t.append(t1)
+    t = np.array(t)
+    xyz = np.array([(lambda p: (p.X(), p.Y(), p.Z()))(c.Value(float(s))) for s in t])
+    xyz[0] = model.vertices[ed.vertices[0]]
+    xyz[-1] = model.vertices[ed.vertices[1]]
+    return t, xyz
+
+
+def face_uv_loops(
+    model: BRepModel, face: int, params: dict[int, np.ndarray]
+) -> list[tuple[np.ndarray, list[tuple[int, int]]]]:
+    """UV loops of a face from the edge parameters each edge was sampled at.
+
+    Args:
+        params: edge index -> ``(n+1,)`` parameters from :func:`sample_edge`.
+
+    Returns:
+        One ``(uv, keys)`` per wire, outer first: ``uv`` is ``(k, 2)``; ``keys[i]`` names the
+        node: ``(edge, j)`` for the j-th sample of that edge (its vertices are j = 0 and n).
+        Seam edges appear twice, once per side, with the same keys.
+    """
+    from OCP.BRepAdaptor import BRepAdaptor_Curve2d
+    from OCP.TopAbs import TopAbs_FORWARD, TopAbs_REVERSED
+    from OCP.TopoDS import TopoDS
+
+    ff = model.handles["faces"][face]
+    out = []
+    for wire in model.faces[face].wires:
+        uv, keys = [], []
+        for ei, rev in wire:
+            e = TopoDS.Edge_s(
+                model.handles["edges"][ei].Oriented(TopAbs_REVERSED if rev else TopAbs_FORWARD)
+            )
+            c2 = BRepAdaptor_Curve2d(e, ff)
+            t = params[ei]
+            js = range(len(t) - 1, 0, -1) if rev else range(len(t) - 1)
+            for j in js:
+                p = c2.Value(float(t[j]))
+                uv.append((p.X(), p.Y()))
+                keys.append((ei, j))
+        out.append((np.array(uv, dtype=float).reshape(-1, 2), keys))
+    return out
+
+
+def _surface(model: BRepModel, face: int):
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+
+    cache = model.handles.setdefault("surf", {})
+    if face not in cache:
+        cache[face] = BRepAdaptor_Surface(model.handles["faces"][face])
+    return cache[face]
+
+
+def uv_to_xyz(model: BRepModel, face: int, uv: np.ndarray) -> np.ndarray:
+    """``(k, 3)`` surface points at ``(k, 2)`` UV parameters of a face."""
+    s = _surface(model, face)
+    out = np.empty((len(uv), 3))
+    for i, (u, v) in enumerate(uv):
+        p = s.Value(float(u), float(v))
+        out[i] = (p.X(), p.Y(), p.Z())
+    return out
+
+
+def _d1(model: BRepModel, face: int, uv: np.ndarray):
+    from OCP.gp import gp_Pnt, gp_Vec
+
+    s = _surface(model, face)
+    su = np.empty((len(uv), 3))
+    sv = np.empty((len(uv), 3))
+    p, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
+    for i, (u, v) in enumerate(uv):
+        s.D1(float(u), float(v), p, du, dv)
+        su[i] = (du.X(), du.Y(), du.Z())
+        sv[i] = (dv.X(), dv.Y(), dv.Z())
+    return su, sv
+
+
+def surface_normals(model: BRepModel, face: int, uv: np.ndarray) -> np.ndarray:
+    """``(k, 3)`` unit outward normals (the face's orientation applied) at UV points."""
+    su, sv = _d1(model, face, uv)
+    n = np.cross(su, sv)
+    ln = np.linalg.norm(n, axis=1)
+    bad = ln < 1e-14
+    if np.any(bad):  # at a pole: nudge toward the face's UV centre
+        b = model.faces[face].uv_bounds
+        c = np.array([(b[0] + b[1]) / 2, (b[2] + b[3]) / 2])
+        su2, sv2 = _d1(model, face, uv[bad] + 1e-6 * (c - uv[bad]))
+        n[bad] = np.cross(su2, sv2)
+        ln = np.linalg.norm(n, axis=1)
+    n /= np.maximum(ln, 1e-300)[:, None]
+    return -n if model.faces[face].reversed else n
+
+
+def surface_metric(model: BRepModel, face: int, uv: np.ndarray) -> np.ndarray:
+    """``(k, 2, 2)`` first fundamental form ``[[Su.Su, Su.Sv], [Su.Sv, Sv.Sv]]`` at UV points."""
+    su, sv = _d1(model, face, uv)
+    g = np.empty((len(uv), 2, 2))
+    g[:, 0, 0] = (su * su).sum(1)
+    g[:, 0, 1] = g[:, 1, 0] = (su * sv).sum(1)
+    g[:, 1, 1] = (sv * sv).sum(1)
+    return g
