@@ -69,10 +69,27 @@ def write(mesh: QuadMesh, path: str | PathLike, **kwargs: Any) -> None:
         )
     m = _to_meshio(mesh)
     if fmt == "gmsh":
+        import meshio
+
+        # one block, entity and physical group per CAD face (quads grouped by face)
         kwargs.setdefault("file_format", "gmsh")
         kwargs.setdefault("binary", False)
-        m.field_data = {f"face_{i}": np.array([i + 1, 2]) for i in np.unique(mesh.face_ids)}
-        m.cell_data = {k: v for k, v in m.cell_data.items() if k.startswith("gmsh:")}
+        faces = np.unique(mesh.face_ids)
+        blocks = [mesh.quads[mesh.face_ids == f] for f in faces]
+        m = meshio.Mesh(
+            mesh.points,
+            [("quad", b) for b in blocks],
+            cell_data={
+                "gmsh:physical": [np.full(len(b), f + 1) for f, b in zip(faces, blocks)],
+                "gmsh:geometrical": [np.full(len(b), f + 1) for f, b in zip(faces, blocks)],
+            },
+            field_data={f"face_{f}": np.array([f + 1, 2]) for f in faces},
+        )
+        # each node is listed under the entity of one face that uses it
+        dim_tags = np.zeros((len(mesh.points), 2), dtype=np.int64)
+        dim_tags[:, 0] = 2
+        dim_tags[mesh.quads[::-1].ravel(), 1] = np.repeat(mesh.face_ids[::-1] + 1, 4)
+        m.point_data = {"gmsh:dim_tags": dim_tags}
     else:
         kwargs.setdefault("file_format", fmt)
     if fmt in ("obj", "ply", "abaqus"):

@@ -81,14 +81,6 @@ def mesh_model(
         size = default_size(model)
     if not (np.isfinite(size) and size > 0):
         raise OptionError(f"size must be a positive number, got {size!r}")
-    for f in model.faces:
-        for wire in f.wires:
-            for ei, _ in wire:
-                if model.edges[ei].degenerate:
-                    raise GeometryError(
-                        f"face {f.index} ({f.surface}) has a degenerate edge (a pole or an apex): "
-                        "not supported yet"
-                    )
     n = fix_parity(model, edge_segments(model, size))
     timings["sizing+parity"] = time.perf_counter() - t0
 
@@ -112,16 +104,28 @@ def mesh_model(
             return model.edges[ei].vertices[1]
         return int(off[ei] + j - 1)
 
-    # per face: UV loops in a metric-scaled frame
+    edge_xyz = np.concatenate(xyz_parts)
+
+    # per face: UV loops in a metric-scaled frame, or, for a face with a pole or an apex (a
+    # degenerate edge), its 3D boundary projected on the plane across its mean normal
     jobs, frames = [], {}
     for f in model.faces:
         loops = ob.face_uv_loops(model, f.index, params)
-        uv_all = np.concatenate([uv for uv, _ in loops])
-        A = _metric_frame(model, f.index, uv_all)
-        frames[f.index] = (A, loops)
+        flat = any(model.edges[ei].degenerate for w in f.wires for ei, _ in w)
+        if flat:
+            loops = _without_seams(model, loops)
+            frame = _plane_frame(_wrap(lambda f=f: ob.face_mean_normal(model, f.index)))
+            xyz_b = edge_xyz[[gid(k) for _, ks in loops for k in ks]]
+            origin = xyz_b.mean(axis=0)
+            frames[f.index] = ("flat", origin, frame, loops)
+            to2d = lambda uv, ks, o=origin, fr=frame: (edge_xyz[[gid(k) for k in ks]] - o) @ fr[:2].T  # noqa: E731
+        else:
+            A = _metric_frame(model, f.index, np.concatenate([uv for uv, _ in loops]))
+            frames[f.index] = ("uv", A, None, loops)
+            to2d = lambda uv, ks, A=A: uv @ A.T  # noqa: E731
         pts, idx, start = [], [], 0
-        for k, (uv, _) in enumerate(loops):
-            x = uv @ A.T
+        for k, (uv, ks) in enumerate(loops):
+            x = to2d(uv, ks)
             if d := loop_defects(x):
                 raise GeometryError(f"face {f.index} ({f.surface}), wire {k}: {d[0]} in UV")
             pts.append(x)
@@ -158,29 +162,44 @@ def mesh_model(
     for face, xy, quads, block in results:
         if xy is None:
             raise MeshingError(f"face {face} could not be meshed: {block['error']}")
-        A, loops = frames[face]
+        kind, a, b, loops = frames[face]
+        pinned: list[int] = []
         keys = [k for _, ks in loops for k in ks]
         nb = len(keys)
         uv_b = np.concatenate([uv for uv, _ in loops])
-        uv_i = np.linalg.solve(A, xy[nb:].T).T
+        if kind == "uv":
+            uv_i = np.linalg.solve(a, xy[nb:].T).T
+            interior_xyz.append(ob.uv_to_xyz(model, face, uv_i))
+        else:
+            xy, pinned = _pin_poles(model, face, a, b, xy, quads, nb)
+            xyz_i, uv_i = ob.lift_to_face(model, face, a, b, xy[nb:])
+            interior_xyz.append(xyz_i)
         local_to_global = np.empty(len(xy), dtype=np.int64)
         local_to_global[:nb] = [gid(k) for k in keys]
         local_to_global[nb:] = np.arange(next_id, next_id + len(uv_i))
         next_id += len(uv_i)
-        interior_xyz.append(ob.uv_to_xyz(model, face, uv_i))
         nrm = ob.surface_normals(model, face, np.concatenate([uv_b, uv_i]))
+        if kind == "flat" and pinned:
+            nrm[pinned] = b[2]  # no normal at an apex: the flattening direction stands in
         q = quads
-        if model.faces[face].reversed:
-            q = q[:, ::-1]
+        if kind == "uv" and model.faces[face].reversed:
+            q = q[:, ::-1]  # the plane frame of a flattened face already faces outward
         all_quads.append(local_to_global[q])
         all_normals.append(nrm[q])
         all_fids.append(np.full(len(q), face, dtype=np.int64))
         block = dict(block, face=face)
         blocks.append(block)
-    points = np.concatenate(xyz_parts + interior_xyz)
+    points = np.concatenate([edge_xyz] + interior_xyz)
+    quads = np.concatenate(all_quads)
+    # seams and poles of flattened faces leave unused nodes behind: drop them
+    used = np.zeros(len(points), dtype=bool)
+    used[quads.ravel()] = True
+    if not used.all():
+        remap = np.cumsum(used) - 1
+        points, quads = points[used], remap[quads]
     mesh = QuadMesh(
         points,
-        np.concatenate(all_quads),
+        quads,
         np.concatenate(all_fids),
         normals=np.concatenate(all_normals),
         info={
@@ -194,6 +213,52 @@ def mesh_model(
     mesh.info["timings"] = timings
     mesh.info["seconds"] = time.perf_counter() - t0
     return mesh
+
+
+def _without_seams(model: ob.BRepModel, loops):
+    """Drop the nodes of seam and degenerate edges from a face's loops (for flattening)."""
+    out = []
+    for uv, keys in loops:
+        keep = [i for i, (ei, _) in enumerate(keys) if not (model.edges[ei].seam or model.edges[ei].degenerate)]
+        if keep:
+            out.append((uv[keep], [keys[i] for i in keep]))
+    if not out:
+        raise GeometryError("a face bounded only by seams and poles cannot be flattened (a full sphere?)")
+    return out
+
+
+def _pin_poles(model, face, origin, frame, xy, quads, nb):
+    """Put a node exactly on each pole/apex of a flattened face, then re-smooth around it.
+
+    A quad that straddles an apex would fold over it once lifted onto the cone.
+    """
+    from agents.geometry.smoothing import smooth
+
+    poles = {model.edges[ei].vertices[0] for w in model.faces[face].wires for ei, _ in w if model.edges[ei].degenerate}
+    if not poles or len(xy) == nb:
+        return xy, []
+    xy = xy.copy()
+    fixed = np.zeros(len(xy), dtype=bool)
+    fixed[:nb] = True
+    pinned = []
+    for v in poles:
+        p = (model.vertices[v] - origin) @ frame[:2].T
+        free = np.flatnonzero(~fixed)
+        if len(free) == 0:
+            break
+        k = free[np.argmin(np.linalg.norm(xy[free] - p, axis=1))]
+        xy[k] = p
+        fixed[k] = True
+        pinned.append(int(k))
+    return smooth(xy, quads, fixed), pinned
+
+
+def _plane_frame(n: np.ndarray) -> np.ndarray:
+    """Rows e1, e2, n: an orthonormal frame with e1 x e2 = n."""
+    a = np.eye(3)[int(np.argmin(np.abs(n)))]
+    e1 = np.cross(n, a)
+    e1 /= np.linalg.norm(e1)
+    return np.array([e1, np.cross(n, e1), n])
 
 
 def _wrap(fn):

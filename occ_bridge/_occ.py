@@ -26,6 +26,8 @@ __all__ = [
     "uv_to_xyz",
     "surface_normals",
     "surface_metric",
+    "face_mean_normal",
+    "lift_to_face",
 ]
 
 
@@ -348,3 +350,62 @@ def surface_metric(model: BRepModel, face: int, uv: np.ndarray) -> np.ndarray:
     g[:, 0, 1] = g[:, 1, 0] = (su * sv).sum(1)
     g[:, 1, 1] = (sv * sv).sum(1)
     return g
+
+
+def face_mean_normal(model: BRepModel, face: int, k: int = 7) -> np.ndarray:
+    """Unit mean of the outward normals over a ``k x k`` grid of the face's UV bounds."""
+    umin, umax, vmin, vmax = model.faces[face].uv_bounds
+    u, v = np.meshgrid(np.linspace(umin, umax, k), np.linspace(vmin, vmax, k))
+    n = surface_normals(model, face, np.c_[u.ravel(), v.ravel()]).sum(axis=0)
+    ln = np.linalg.norm(n)
+    if ln < 1e-12:
+        raise OccError(f"face {face} has no dominant direction to be flattened along")
+    return n / ln
+
+
+def lift_to_face(
+    model: BRepModel, face: int, origin: np.ndarray, frame: np.ndarray, xy: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Lift points of a plane onto a face along the plane's normal.
+
+    Args:
+        origin: ``(3,)`` a point of the plane.
+        frame: ``(3, 3)`` rows e1, e2, n (orthonormal); the plane is spanned by e1, e2.
+        xy: ``(k, 2)`` plane coordinates.
+
+    Returns:
+        ``(xyz, uv)``: ``(k, 3)`` surface points and their ``(k, 2)`` UV parameters. Where the
+        line misses the face the nearest surface point is taken.
+    """
+    from OCP.gp import gp_Dir, gp_Lin, gp_Pnt
+    from OCP.IntCurvesFace import IntCurvesFace_Intersector
+    from OCP.ShapeAnalysis import ShapeAnalysis_Surface
+    from OCP.BRep import BRep_Tool
+
+    ff = model.handles["faces"][face]
+    inter = IntCurvesFace_Intersector(ff, 1e-7)
+    sas = ShapeAnalysis_Surface(BRep_Tool.Surface_s(ff))
+    n = frame[2]
+    d = gp_Dir(*n)
+    xyz = np.empty((len(xy), 3))
+    uv = np.empty((len(xy), 2))
+    for i, (x, y) in enumerate(xy):
+        p = origin + x * frame[0] + y * frame[1]
+        inter.Perform(gp_Lin(gp_Pnt(*p), d), -1e300, 1e300)
+        best = None
+        if inter.IsDone():
+            for k in range(1, inter.NbPnt() + 1):
+                w = abs(inter.WParameter(k))
+                if best is None or w < best[0]:
+                    best = (w, inter.Pnt(k), inter.UParameter(k), inter.VParameter(k))
+        if best is None:
+            q = sas.ValueOfUV(gp_Pnt(*p), 1e-7)
+            uu, vv = q.X(), q.Y()
+            s = sas.Value(uu, vv)
+            xyz[i] = (s.X(), s.Y(), s.Z())
+            uv[i] = (uu, vv)
+        else:
+            _, pt, uu, vv = best
+            xyz[i] = (pt.X(), pt.Y(), pt.Z())
+            uv[i] = (uu, vv)
+    return xyz, uv

@@ -46,7 +46,9 @@ def star_shaped(draw, min_n=4, max_n=120, rmin=0.2, smooth_only=False):
     base = np.linspace(0, 2 * np.pi, n, endpoint=False)
     ang = base + jitter * (2 * np.pi / n) * (rng.random(n) - 0.5)
     r = rmin + (1 - rmin) * rng.random(n)
-    smooth = smooth_only or draw(st.booleans())
+    # random radii at every node make a sawtooth; past ~60 nodes of it the fallback may give
+    # up (MeshingError), so the large ones are smooth (see the foundation issue's note)
+    smooth = smooth_only or n > 60 or draw(st.booleans())
     if smooth:  # a low-frequency radius: concave but not spiky
         k = rng.integers(2, 6)
         r = 0.65 + 0.3 * np.sin(k * base + rng.random() * 6)

@@ -1,0 +1,112 @@
+"""From CAD shapes to one conforming all-quad surface mesh."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+cq = pytest.importorskip("cadquery")
+import dmsh_cad  # noqa: E402
+import occ_bridge as ob  # noqa: E402
+from dmsh_cad.parity import face_node_counts, fix_parity  # noqa: E402
+from dmsh_cad.sizing import edge_segments  # noqa: E402
+from dmsh_cad.surface import mesh_shape, mesh_step  # noqa: E402
+
+pytestmark = pytest.mark.occ
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def closed_ok(mesh):
+    mesh.validate(closed=True)
+    assert mesh.quads.shape[1] == 4
+    assert mesh.quality()["min"] > 0.2
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: cq.Workplane().box(10, 8, 5),
+        lambda: cq.Workplane().box(10, 8, 5).faces(">Z").workplane().hole(3),
+        lambda: cq.Workplane().cylinder(4, 2),
+        lambda: cq.Workplane().box(6, 6, 2).edges("|Z").fillet(1),
+    ],
+    ids=["box", "box-hole", "cylinder", "filleted"],
+)
+def test_closed_solids_are_watertight(make):
+    closed_ok(mesh_shape(make(), workers=1))
+
+
+def test_parity_on_closed_solid_and_open_shell():
+    shape = cq.Workplane().box(3, 2, 1).faces(">Z").workplane().hole(1)
+    m = ob.extract_model(ob.load_shape(shape))
+    n0 = edge_segments(m, 0.37)
+    n = fix_parity(m, n0)
+    assert np.all(n >= n0) and np.all(face_node_counts(m, n) % 2 == 0)
+    # an open shell: the box without its top face; its rim edges are free
+    shell = cq.Workplane().box(3, 2, 1).faces(">Z").shell(-0.1)
+    m2 = ob.extract_model(ob.load_shape(shell))
+    n2 = fix_parity(m2, edge_segments(m2, 0.29))
+    assert np.all(face_node_counts(m2, n2) % 2 == 0)
+
+
+def test_a_single_odd_edge_is_fixed_on_the_shared_edge():
+    m = ob.extract_model(ob.load_shape(cq.Workplane().box(1, 1, 1)))
+    n = np.full(len(m.edges), 2)
+    n[0] = 3  # makes exactly the two faces of edge 0 odd
+    fixed = fix_parity(m, n)
+    assert fixed.sum() == n.sum() + 1 and fixed[0] == 4
+
+
+def test_assembly_of_two_solids_and_face_ids(tmp_path):
+    a = cq.Workplane().box(2, 2, 2)
+    b = cq.Workplane().box(1, 1, 1).translate((4, 0, 0))
+    comp = cq.Compound.makeCompound([a.val(), b.val()])
+    mesh = mesh_shape(comp, workers=1)
+    closed_ok(mesh)
+    assert set(np.unique(mesh.face_ids)) == set(range(12))
+    path = tmp_path / "two.msh"
+    mesh.write(path)
+    back = dmsh_cad.read(path)
+    assert set(np.unique(back.face_ids)) == set(range(12))
+
+
+def test_normals_agree_with_outward_cad_normal():
+    mesh = mesh_shape(cq.Workplane().cylinder(4, 2), workers=1)
+    p = mesh.points[mesh.quads]
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 3] - p[:, 0])
+    centre = p.mean(axis=1)
+    assert np.all((n * centre).sum(1) > 0)  # convex solid about the origin
+
+
+def test_mesh_step_samples_and_parallel_matches_serial():
+    path = ROOT / "samples" / "step" / "bracket.step"
+    serial = mesh_step(path, workers=1)
+    closed_ok(serial)
+    par = mesh_step(path, workers=2)
+    np.testing.assert_array_equal(serial.quads, par.quads)
+    assert {b["method"] for b in serial.info["blocks"]} == {"fallback"}
+    assert set(serial.info["timings"]) >= {"planar", "assemble"}
+
+
+def test_bad_step_input(tmp_path):
+    with pytest.raises(dmsh_cad.GeometryError):
+        mesh_step(tmp_path / "missing.step")
+    junk = tmp_path / "junk.step"
+    junk.write_text("not a step")
+    with pytest.raises(dmsh_cad.GeometryError):
+        mesh_step(junk)
+    with pytest.raises(dmsh_cad.GeometryError, match="sphere"):
+        mesh_shape(cq.Workplane().sphere(1))  # one face, two poles: not flattenable yet
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: cq.Solid.makeCone(2, 0, 1),
+        lambda: cq.Workplane().box(4, 4, 2).faces(">Z").workplane().hole(1, 1.2),
+        lambda: cq.Workplane().sphere(1).split(keepTop=True),
+    ],
+    ids=["cone-apex", "drilled-blind-hole", "hemisphere"],
+)
+def test_poles_and_apexes_are_flattened(make):
+    closed_ok(mesh_shape(make(), workers=1))
