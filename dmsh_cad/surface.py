@@ -169,7 +169,10 @@ def mesh_model(
         uv_b = np.concatenate([uv for uv, _ in loops])
         if kind == "uv":
             uv_i = np.linalg.solve(a, xy[nb:].T).T
-            interior_xyz.append(ob.uv_to_xyz(model, face, uv_i))
+            xyz_b = edge_xyz[[gid(k) for k in keys]]
+            xyz_i = ob.uv_to_xyz(model, face, uv_i)
+            uv_i, xyz_i = _repair_3d(model, face, quads, uv_b, xyz_b, uv_i, xyz_i)
+            interior_xyz.append(xyz_i)
         else:
             xy, pinned = _pin_poles(model, face, a, b, xy, quads, nb)
             xyz_i, uv_i = ob.lift_to_face(model, face, a, b, xy[nb:])
@@ -225,6 +228,68 @@ def _without_seams(model: ob.BRepModel, loops):
     if not out:
         raise GeometryError("a face bounded only by seams and poles cannot be flattened (a full sphere?)")
     return out
+
+
+def _sj3(xyz: np.ndarray, nrm: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    from agents.geometry.quality import scaled_jacobian_3d
+
+    return scaled_jacobian_3d(xyz, quads, nrm[quads] if nrm.ndim == 2 else nrm)
+
+
+def _repair_3d(model, face, quads, uv_b, xyz_b, uv_i, xyz_i, below: float = 0.05, sweeps: int = 3):
+    """Move interior nodes in UV to lift the 3D quality of the face's worst quads.
+
+    The planar mesh is valid in the face's affinely scaled UV; where the parametrisation is far
+    from uniform (B-splines) a quad can still fold in 3D. A compass search in UV, scored by the
+    3D scaled Jacobian of the node's quads, repairs those few nodes.
+    """
+    from agents.geometry.smoothing import node_quads
+
+    nb = len(uv_b)
+    uv = np.concatenate([uv_b, uv_i])
+    xyz = np.concatenate([xyz_b, xyz_i])
+    nrm = ob.surface_normals(model, face, uv)
+    if model.faces[face].reversed:
+        quads = quads[:, ::-1]
+    sj = _sj3(xyz, nrm, quads)
+    if sj.min() >= below:
+        return uv_i, xyz_i
+    ptr, idx = node_quads(len(uv), quads)
+    dirs = np.array([[np.cos(t), np.sin(t)] for t in np.linspace(0, 2 * np.pi, 8, endpoint=False)])
+    for _ in range(sweeps):
+        sj = _sj3(xyz, nrm, quads)
+        nodes = [i for i in np.unique(quads[sj < below]) if i >= nb]
+        if not nodes:
+            break
+        for i in nodes:
+            qs = idx[ptr[i] : ptr[i + 1]]
+            ring = quads[qs]
+            sub = np.unique(ring)
+            loc = {g: k for k, g in enumerate(sub)}
+            rq = np.vectorize(loc.get)(ring)
+            P, N = xyz[sub].copy(), nrm[sub].copy()
+            me = loc[i]
+            best = _sj3(P, N, rq).min()
+            best_uv = uv[i].copy()
+            h = 0.25 * np.mean(np.linalg.norm(uv[sub] - uv[i], axis=1))
+            for _step in range(12):
+                cands = best_uv + h * dirs
+                cx = ob.uv_to_xyz(model, face, cands)
+                cn = ob.surface_normals(model, face, cands)
+                vals = []
+                for c in range(len(cands)):
+                    P[me], N[me] = cx[c], cn[c]
+                    vals.append(_sj3(P, N, rq).min())
+                c = int(np.argmax(vals))
+                if vals[c] > best + 1e-6:
+                    best, best_uv = vals[c], cands[c]
+                else:
+                    h *= 0.5
+            if np.any(best_uv != uv[i]):
+                uv[i] = best_uv
+                xyz[i] = ob.uv_to_xyz(model, face, best_uv[None])[0]
+                nrm[i] = ob.surface_normals(model, face, best_uv[None])[0]
+    return uv[nb:], xyz[nb:]
 
 
 def _pin_poles(model, face, origin, frame, xy, quads, nb):
