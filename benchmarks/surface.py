@@ -24,16 +24,20 @@ quad-dominant mesh the same way), so a size ``h`` gives about ``4 A / h**2`` qua
 (elements per full circle before the split, 16 after it: dmsh's 22.5 degree chord rule). Where
 the quad count is off by more than 10%, Gmsh reruns with ``h sqrt(quads / N)``, then once more
 with a secant step on log(quads) against log(h) (small features and curvature make the count
-fall slower than ``1 / h**2``); the table shows the last run and ``runs`` how many there were.
+fall slower than ``1 / h**2``, and Gmsh's count is not even monotone in ``h`` on some
+surfaces); the table shows the run closest to ``N`` and ``runs`` how many there were.
 Where dmsh failed, Gmsh gets dmsh's default size (1/25 of its own bounding diagonal) as ``h``
 and no correction.
 
-Gmsh figures: quads and leftover triangles; ``minSJ`` from ``getElementQualities(quads,
-"minSJ")`` (Gmsh's own figure: its normal comes from the element, so an element flipped
-against the surface does not show) gives min / mean / share below 0.3; ``cadSJ`` is the min of
-the corner scaled Jacobian along the CAD normal (``getParametrization`` + ``getNormal``, each
-surface's sign taken from its majority), the same definition as dmsh's; watertight means every
-mesh edge is in exactly two elements (quads or triangles) and no quad has ``cadSJ <= 0``.
+Gmsh figures: quads and leftover triangles; ``minSJ meanSJ <0.3%`` from
+``getElementQualities(quads, "minSJ")``, Gmsh's own figure, which is not the corner formula (it
+bounds the Jacobian over the whole element, with the element's own normal, so an element
+flipped against the surface does not show); ``cadMin cadMn c<0.3%`` are the corner scaled
+Jacobian along the CAD normal at each corner (``getParametrization`` + ``getNormal``, each
+surface's sign taken from its majority), the definition of dmsh's figures, which fill both
+groups on dmsh's rows. Watertight for Gmsh means what ``validate(closed=True)`` checks that
+applies: every mesh edge in exactly two elements (quads or triangles) and no quad with a
+corner figure <= 0; the note says which failed.
 
 Times are meshing only: ``mesh.info["seconds"]`` (after the STEP is read and extracted) and
 ``gmsh.model.mesh.generate(2)``; ``dmsh/t`` is dmsh's time over the row's. The CSV also has the
@@ -68,7 +72,7 @@ CURVATURE_ELEMENTS = 8  # per 2*pi before the 4x split: 16 after it, as dmsh's 2
 COUNT_TOLERANCE = 0.10  # rerun gmsh when its quad count is off by more than this ...
 MAX_CORRECTIONS = 2  # ... at most this many times
 COLUMNS = [
-    "model", "faces", "method", "done", "quads", "tris", "min", "mean", "below", "cad_min",
+    "model", "faces", "method", "done", "quads", "tris", "min", "mean", "below", "cad_min", "cad_mean", "cad_below",
     "watertight", "seconds", "load_seconds", "ratio", "h", "runs", "note",
 ]
 
@@ -115,7 +119,7 @@ def run_dmsh(path: Path) -> dict:
         watertight, note = "no", one_line(exc)
     return dict(
         done="ok", faces=mesh.info["faces"], quads=q["quads"], tris=0, min=q["min"], mean=q["mean"],
-        below=100 * q["below_0.3"], cad_min=q["min"], watertight=watertight,
+        below=100 * q["below_0.3"], cad_min=q["min"], cad_mean=q["mean"], cad_below=100 * q["below_0.3"], watertight=watertight,
         seconds=mesh.info["seconds"], load_seconds=total - mesh.info["seconds"], note=note,
     )
 
@@ -186,7 +190,8 @@ def gmsh_figures(gmsh, surfaces: list[int]) -> dict:
         quads=len(tags), tris=len(tri_tags),
         min=float(sj.min()) if len(sj) else np.nan, mean=float(sj.mean()) if len(sj) else np.nan,
         below=100 * float(np.mean(sj < 0.3)) if len(sj) else np.nan,
-        cad_min=float(cad.min()) if len(cad) else np.nan,
+        cad_min=float(cad.min()) if len(cad) else np.nan, cad_mean=float(cad.mean()) if len(cad) else np.nan,
+        cad_below=100 * float(np.mean(cad < 0.3)) if len(cad) else np.nan,
         watertight="no" if why or not len(tags) else "yes",
     )
 
@@ -258,38 +263,42 @@ def gmsh_once(path: Path, algorithm: int, subdivide: bool, h, target, timeout: f
 
 
 def run_gmsh(path: Path, label: str, target: int | None, fallback_h: float | None, timeout: float) -> dict:
-    """Gmsh with its quad count matched to ``target`` (at most MAX_CORRECTIONS reruns)."""
+    """Gmsh with its quad count matched to ``target``: up to MAX_CORRECTIONS reruns, the closest kept."""
     algorithm, subdivide = GMSH_METHODS[label]
     res = gmsh_once(path, algorithm, subdivide, None if target else fallback_h, target, timeout)
-    tried = []  # (h, quads) of the runs that meshed
-    while target and res["done"] in ("ok", "tris") and len(tried) <= MAX_CORRECTIONS:
+    meshed = lambda r: r["done"] in ("ok", "tris")  # noqa: E731
+    off = lambda r: abs(np.log(max(r["quads"], 1) / target))  # noqa: E731
+    runs, tried, best = 1, [], res
+    while target and meshed(res):
         tried.append((res["h"], res["quads"]))
-        if abs(res["quads"] / target - 1) <= COUNT_TOLERANCE or len(tried) > MAX_CORRECTIONS:
+        best = min(best, res, key=off) if meshed(best) else res
+        if off(best) <= np.log1p(COUNT_TOLERANCE) or len(tried) > MAX_CORRECTIONS:
             break
-        nxt = gmsh_once(path, algorithm, subdivide, next_length(tried, target), target, timeout)
-        if nxt["done"] not in ("ok", "tris"):
-            res["note"] = f"correction run: {nxt['note']}"
-            break
-        res = nxt
-    res["runs"] = max(1, len(tried))
-    if res.get("why"):
-        res["note"] = "; ".join(x for x in (res["why"], res.get("note")) if x)
-    return res
+        res = gmsh_once(path, algorithm, subdivide, next_length(tried, target), target, timeout)
+        runs += 1
+        if not meshed(res):
+            best["note"] = "; ".join(x for x in (best.get("note"), f"correction run: {res['note']}") if x)
+    best["runs"] = runs
+    if best.get("why"):
+        best["note"] = "; ".join(x for x in (best["why"], best.get("note")) if x)
+    return best
 
 
 def next_length(tried: list[tuple[float, int]], target: int) -> float:
     """The next size: ``h sqrt(n / N)`` after one run, then a secant step on log n vs log h.
 
     Small features and curvature cap the size in places, so the count falls slower than
-    ``1 / h**2``; the secant learns the model's slope (clamped to [0.5, 3]).
+    ``1 / h**2``; the secant learns the model's slope (clamped to [1, 3]; 2 where the count
+    went the wrong way).
     """
     h, n = tried[-1]
     slope = 2.0
     if len(tried) > 1:
         (h0, n0), (h1, n1) = tried[-2], tried[-1]
-        if h0 != h1 and n0 != n1 and n0 > 0 and n1 > 0:
-            slope = float(np.clip(-np.log(n1 / n0) / np.log(h1 / h0), 0.5, 3.0))
-    return h * (n / target) ** (1.0 / slope)
+        if h0 != h1 and n0 > 0 and n1 > 0:
+            s = -np.log(n1 / n0) / np.log(h1 / h0)
+            slope = float(np.clip(s, 1.0, 3.0)) if s > 0 else 2.0
+    return h * (max(n, 1) / target) ** (1.0 / slope)
 
 
 def default_length(path: Path) -> float | None:
@@ -323,7 +332,7 @@ def one_line(exc: BaseException, prefix: str = "", width: int = 90) -> str:
 
 HEAD = (
     f"{'model':28s} {'faces':>5s} {'method':8s} {'done':>7s} {'quads':>6s} {'tris':>5s} "
-    f"{'minSJ':>6s} {'meanSJ':>6s} {'<0.3%':>6s} {'cadSJ':>6s} {'wt':>3s} {'sec':>7s} {'dmsh/t':>6s}  note"
+    f"{'minSJ':>6s} {'meanSJ':>6s} {'<0.3%':>6s} {'cadMin':>6s} {'cadMn':>6s} {'c<0.3%':>6s} {'wt':>3s} {'sec':>7s} {'dmsh/t':>6s} {'runs':>4s}  note"
 )
 
 
@@ -338,6 +347,7 @@ def format_row(r: dict) -> str:
         f"{r['model'][:28]:28s} {fmt(r.get('faces'), 'd', 5)} {r['method']:8s} {r['done']:>7s} "
         f"{fmt(r.get('quads'), 'd', 6)} {fmt(r.get('tris'), 'd', 5)} {fmt(r.get('min'), '.3f', 6)} "
         f"{fmt(r.get('mean'), '.3f', 6)} {fmt(r.get('below'), '.2f', 6)} {fmt(r.get('cad_min'), '.3f', 6)} "
+        f"{fmt(r.get('cad_mean'), '.3f', 6)} {fmt(r.get('cad_below'), '.2f', 6)} "
         f"{r.get('watertight') or '-':>3s} {fmt(r.get('seconds'), '.2f', 7)} {fmt(r.get('ratio'), '.2f', 6)} {fmt(r.get('runs'), 'd', 4)}  "
         f"{r.get('note', '')}"
     )

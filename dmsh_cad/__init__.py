@@ -11,8 +11,19 @@ from .io import read, read_domain
 from .mesh import QuadMesh
 from .planar import mesh_polygon
 
+
+def __getattr__(name):
+    # the surface pipeline pulls in OCP: load it on first use only
+    if name in ("mesh_step", "mesh_shape"):
+        from . import surface
+
+        return getattr(surface, name)
+    raise AttributeError(f"module 'dmsh_cad' has no attribute {name!r}")
+
 __all__ = [
     "mesh_polygon",
+    "mesh_step",
+    "mesh_shape",
     "QuadMesh",
     "read",
     "read_domain",

@@ -18,7 +18,6 @@ import numpy as np
 
 from .errors import DmshError, GeometryError
 
-
 STEP_SUFFIXES = (".step", ".stp")
 
 

@@ -407,6 +407,30 @@ def _size_field(C: np.ndarray, loops: Sequence[np.ndarray], grading: float = 0.2
     return size
 
 
+def _mapped(points: np.ndarray, loop: np.ndarray, corner_tol: float = np.deg2rad(35.0)):
+    """A structured (transfinite) grid when the loop has four corners and opposite sides with
+    equal node counts, as the faces of boxes and the sides of cylinders do; else None."""
+    ang = interior_angles(points[loop])
+    corners = np.flatnonzero(np.abs(ang - np.pi) > corner_tol)
+    if len(corners) != 4 or np.any(ang[corners] > np.pi):
+        return None
+    n = len(loop)
+    sides = [[int(loop[(corners[k] + j) % n]) for j in range(((corners[(k + 1) % 4] - corners[k]) % n) + 1)] for k in range(4)]
+    c = [len(sd) - 1 for sd in sides]
+    if c[0] != c[2] or c[1] != c[3]:
+        return None
+    b = _Builder([p for p in points], {}, {})
+    b.patch(sides[0], sides[1], sides[2][::-1], sides[3][::-1])
+    P, Q = np.array(b.pts), np.array(b.quads, dtype=np.int64)
+    if scaled_jacobian(P, Q).min() <= 0.2:
+        fixed = np.zeros(len(P), dtype=bool)
+        fixed[: len(points)] = True
+        P = smooth(P, Q, fixed)
+        if scaled_jacobian(P, Q).min() <= 0.2:
+            return None
+    return P, Q
+
+
 def mesh_region(
     points: np.ndarray, loops: Sequence[np.ndarray], *, smooth_iterations: int = 12
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -438,6 +462,8 @@ def mesh_region(
         q = loops[0]
         if scaled_jacobian(points, q[None])[0] > 0.3:
             return points.copy(), q[None].copy()
+    if len(loops) == 1 and (mapped := _mapped(points, loops[0])) is not None:
+        return mapped
     # a convex corner of angle theta caps the quality of the quad covering it at sin(theta)
     ang = np.concatenate([interior_angles(points[lp]) for lp in loops])
     good_enough = min(0.2, 0.8 * float(np.sin(np.clip(ang, 1e-3, np.pi / 2)).min()))

@@ -119,7 +119,14 @@ def extract_model(shape, curvature_samples: int = 9) -> BRepModel:
     from OCP.BRepTools import BRepTools, BRepTools_WireExplorer
     from OCP.GCPnts import GCPnts_AbscissaPoint
     from OCP.GProp import GProp_GProps
-    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_FORWARD, TopAbs_REVERSED, TopAbs_VERTEX, TopAbs_WIRE
+    from OCP.TopAbs import (
+        TopAbs_EDGE,
+        TopAbs_FACE,
+        TopAbs_FORWARD,
+        TopAbs_REVERSED,
+        TopAbs_VERTEX,
+        TopAbs_WIRE,
+    )
     from OCP.TopExp import TopExp, TopExp_Explorer
     from OCP.TopoDS import TopoDS
 
@@ -377,10 +384,10 @@ def lift_to_face(
         ``(xyz, uv)``: ``(k, 3)`` surface points and their ``(k, 2)`` UV parameters. Where the
         line misses the face the nearest surface point is taken.
     """
+    from OCP.BRep import BRep_Tool
     from OCP.gp import gp_Dir, gp_Lin, gp_Pnt
     from OCP.IntCurvesFace import IntCurvesFace_Intersector
     from OCP.ShapeAnalysis import ShapeAnalysis_Surface
-    from OCP.BRep import BRep_Tool
 
     ff = model.handles["faces"][face]
     inter = IntCurvesFace_Intersector(ff, 1e-7)

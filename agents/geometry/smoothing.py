@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .quality import corner_jacobians, scaled_jacobian
+from .quality import scaled_jacobian
 
 __all__ = [
     "node_quads",

@@ -84,7 +84,9 @@ def test_info_blocks_report_the_method():
 
 def test_quadmesh_is_frozen_and_checks_itself():
     m = dmsh_cad.mesh_polygon(square(3))
-    with pytest.raises(Exception):
+    import dataclasses
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
         m.points = None
     with pytest.raises(ValueError):
         m.points[0, 0] = 5.0
