@@ -2,8 +2,9 @@
 
     python benchmarks/surface.py [--models NAME ...] [--csv out.csv] [--timeout S]
 
-Models: every ``samples/step/*.step`` and every file listed in ``../shared/step-corpus/MANIFEST.tsv``
-(``--models`` keeps those whose file name or stem is given, or takes paths).
+Models: every ``samples/step/*.step`` and every file that ``../shared/step-corpus/MANIFEST.tsv``
+lists, each once (by file name and by content); ``--models`` keeps those whose file name or stem is
+given, or takes paths.
 
 Methods, one model after the other, each on one core:
 
@@ -50,6 +51,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import multiprocessing as mp
 import sys
 import time
@@ -72,8 +74,25 @@ CURVATURE_ELEMENTS = 8  # per 2*pi before the 4x split: 16 after it, as dmsh's 2
 COUNT_TOLERANCE = 0.10  # rerun gmsh when its quad count is off by more than this ...
 MAX_CORRECTIONS = 2  # ... at most this many times
 COLUMNS = [
-    "model", "faces", "method", "done", "quads", "tris", "min", "mean", "below", "cad_min", "cad_mean", "cad_below",
-    "watertight", "seconds", "load_seconds", "ratio", "h", "runs", "note",
+    "model",
+    "faces",
+    "method",
+    "done",
+    "quads",
+    "tris",
+    "min",
+    "mean",
+    "below",
+    "cad_min",
+    "cad_mean",
+    "cad_below",
+    "watertight",
+    "seconds",
+    "load_seconds",
+    "ratio",
+    "h",
+    "runs",
+    "note",
 ]
 
 
@@ -85,15 +104,24 @@ def list_models(names: list[str] | None) -> list[Path]:
     if manifest.is_file():
         with open(manifest, newline="") as fh:
             paths += [CORPUS / row["file"] for row in csv.DictReader(fh, delimiter="\t")]
-    if not names:
-        return paths
-    wanted, extra = set(), []
-    for n in names:
-        if Path(n).is_file():
-            extra.append(Path(n))
-        else:
-            wanted.add(n)
-    return [p for p in paths if p.name in wanted or p.stem in wanted] + extra
+    if names:
+        wanted = {n for n in names if not Path(n).is_file()}
+        paths = [p for p in paths if p.name in wanted or p.stem in wanted] + [
+            Path(n) for n in names if Path(n).is_file()
+        ]
+    return unique(paths)
+
+
+def unique(paths: list[Path]) -> list[Path]:
+    """First of each file name and of each content (samples may hold copies of corpus files)."""
+    out, seen = [], set()
+    for p in paths:
+        digest = hashlib.sha1(p.read_bytes()).hexdigest() if p.is_file() else None
+        if p.name in seen or digest in seen:
+            continue
+        seen.update({p.name, digest} - {None})
+        out.append(p)
+    return out
 
 
 # -- dmsh-cad ---------------------------------------------------------------------------------
@@ -108,7 +136,9 @@ def run_dmsh(path: Path) -> dict:
     except dmsh_cad.DmshError as exc:
         return dict(done="fail", seconds=time.perf_counter() - t, note=one_line(exc))
     except Exception as exc:  # a bug, not a refusal: still a row
-        return dict(done="crash", seconds=time.perf_counter() - t, note=one_line(exc, type(exc).__name__))
+        return dict(
+            done="crash", seconds=time.perf_counter() - t, note=one_line(exc, type(exc).__name__)
+        )
     total = time.perf_counter() - t
     q = mesh.quality()
     note = ""
@@ -118,14 +148,27 @@ def run_dmsh(path: Path) -> dict:
     except dmsh_cad.MeshingError as exc:
         watertight, note = "no", one_line(exc)
     return dict(
-        done="ok", faces=mesh.info["faces"], quads=q["quads"], tris=0, min=q["min"], mean=q["mean"],
-        below=100 * q["below_0.3"], cad_min=q["min"], cad_mean=q["mean"], cad_below=100 * q["below_0.3"], watertight=watertight,
-        seconds=mesh.info["seconds"], load_seconds=total - mesh.info["seconds"], note=note,
+        done="ok",
+        faces=mesh.info["faces"],
+        quads=q["quads"],
+        tris=0,
+        min=q["min"],
+        mean=q["mean"],
+        below=100 * q["below_0.3"],
+        cad_min=q["min"],
+        cad_mean=q["mean"],
+        cad_below=100 * q["below_0.3"],
+        watertight=watertight,
+        seconds=mesh.info["seconds"],
+        load_seconds=total - mesh.info["seconds"],
+        note=note,
     )
 
 
 # -- gmsh (runs in a child process) -----------------------------------------------------------
-def gmsh_child(conn, path: str, algorithm: int, subdivide: bool, h: float | None, target: int | None) -> None:
+def gmsh_child(
+    conn, path: str, algorithm: int, subdivide: bool, h: float | None, target: int | None
+) -> None:
     """One Gmsh run; sends a result dict (or an error) through ``conn``."""
     import gmsh
 
@@ -177,20 +220,28 @@ def set_options(gmsh, algorithm: int, subdivide: bool, h: float) -> None:
 
 def gmsh_figures(gmsh, surfaces: list[int]) -> dict:
     """Counts, Gmsh's minSJ of the quads, the CAD-normal SJ and the watertight check."""
-    tags, _ = gmsh.model.mesh.getElementsByType(3)
+    tags, quad_nodes = gmsh.model.mesh.getElementsByType(3)
     tri_tags, tri_nodes = gmsh.model.mesh.getElementsByType(2)
-    sj = np.asarray(gmsh.model.mesh.getElementQualities(tags, "minSJ")) if len(tags) else np.zeros(0)
+    sj = (
+        np.asarray(gmsh.model.mesh.getElementQualities(tags, "minSJ")) if len(tags) else np.zeros(0)
+    )
     cad = np.concatenate([cad_jacobian(gmsh, s) for s in surfaces]) if surfaces else np.zeros(0)
-    _, quad_nodes = gmsh.model.mesh.getElementsByType(3)
-    open_edges = edges_not_twice(np.asarray(quad_nodes, dtype=np.int64).reshape(-1, 4), np.asarray(tri_nodes, dtype=np.int64).reshape(-1, 3))
+    open_edges = edges_not_twice(
+        np.asarray(quad_nodes, dtype=np.int64).reshape(-1, 4),
+        np.asarray(tri_nodes, dtype=np.int64).reshape(-1, 3),
+    )
     flat = int(np.sum(cad <= 0))
-    why = [f"{open_edges} edges not in two elements"] * bool(open_edges) + [f"{flat} quads with cadSJ <= 0"] * bool(flat)
+    why = [f"{open_edges} edges not in two elements"] if open_edges else []
+    why += [f"{flat} quads with cadSJ <= 0"] if flat else []
     return dict(
         why="; ".join(why),
-        quads=len(tags), tris=len(tri_tags),
-        min=float(sj.min()) if len(sj) else np.nan, mean=float(sj.mean()) if len(sj) else np.nan,
+        quads=len(tags),
+        tris=len(tri_tags),
+        min=float(sj.min()) if len(sj) else np.nan,
+        mean=float(sj.mean()) if len(sj) else np.nan,
         below=100 * float(np.mean(sj < 0.3)) if len(sj) else np.nan,
-        cad_min=float(cad.min()) if len(cad) else np.nan, cad_mean=float(cad.mean()) if len(cad) else np.nan,
+        cad_min=float(cad.min()) if len(cad) else np.nan,
+        cad_mean=float(cad.mean()) if len(cad) else np.nan,
         cad_below=100 * float(np.mean(cad < 0.3)) if len(cad) else np.nan,
         watertight="no" if why or not len(tags) else "yes",
     )
@@ -227,7 +278,11 @@ def surface_normals(gmsh, surface: int, xyz: np.ndarray) -> np.ndarray:
 
 def edges_not_twice(quads: np.ndarray, tris: np.ndarray) -> int:
     """How many undirected edges of the quads and triangles are not used by exactly two."""
-    edges = [np.stack([el, np.roll(el, -1, axis=1)], axis=-1).reshape(-1, 2) for el in (quads, tris) if len(el)]
+    edges = [
+        np.stack([el, np.roll(el, -1, axis=1)], axis=-1).reshape(-1, 2)
+        for el in (quads, tris)
+        if len(el)
+    ]
     if not edges:
         return 0
     _, counts = np.unique(np.sort(np.concatenate(edges), axis=1), axis=0, return_counts=True)
@@ -239,7 +294,9 @@ def gmsh_once(path: Path, algorithm: int, subdivide: bool, h, target, timeout: f
     """One Gmsh run in a spawned process, killed after ``timeout`` seconds."""
     ctx = mp.get_context("spawn")
     recv, send = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=gmsh_child, args=(send, str(path), algorithm, subdivide, h, target), daemon=True)
+    proc = ctx.Process(
+        target=gmsh_child, args=(send, str(path), algorithm, subdivide, h, target), daemon=True
+    )
     t = time.perf_counter()
     proc.start()
     send.close()
@@ -257,13 +314,19 @@ def gmsh_once(path: Path, algorithm: int, subdivide: bool, h, target, timeout: f
         proc.join()
         recv.close()
     if "error" in res:
-        return dict(done=res.get("done", "fail"), seconds=time.perf_counter() - t, note=res["error"])
-    res["done"] = "ok" if res["tris"] == 0 and res["quads"] else ("tris" if res["quads"] else "fail")
+        return dict(
+            done=res.get("done", "fail"), seconds=time.perf_counter() - t, note=res["error"]
+        )
+    res["done"] = (
+        "ok" if res["tris"] == 0 and res["quads"] else ("tris" if res["quads"] else "fail")
+    )
     return res
 
 
-def run_gmsh(path: Path, label: str, target: int | None, fallback_h: float | None, timeout: float) -> dict:
-    """Gmsh with its quad count matched to ``target``: up to MAX_CORRECTIONS reruns, the closest kept."""
+def run_gmsh(
+    path: Path, label: str, target: int | None, fallback_h: float | None, timeout: float
+) -> dict:
+    """Gmsh with its quad count matched to ``target`` (MAX_CORRECTIONS reruns at most)."""
     algorithm, subdivide = GMSH_METHODS[label]
     res = gmsh_once(path, algorithm, subdivide, None if target else fallback_h, target, timeout)
     meshed = lambda r: r["done"] in ("ok", "tris")  # noqa: E731
@@ -277,7 +340,9 @@ def run_gmsh(path: Path, label: str, target: int | None, fallback_h: float | Non
         res = gmsh_once(path, algorithm, subdivide, next_length(tried, target), target, timeout)
         runs += 1
         if not meshed(res):
-            best["note"] = "; ".join(x for x in (best.get("note"), f"correction run: {res['note']}") if x)
+            best["note"] = "; ".join(
+                x for x in (best.get("note"), f"correction run: {res['note']}") if x
+            )
     best["runs"] = runs
     if best.get("why"):
         best["note"] = "; ".join(x for x in (best["why"], best.get("note")) if x)
@@ -302,7 +367,7 @@ def next_length(tried: list[tuple[float, int]], target: int) -> float:
 
 
 def default_length(path: Path) -> float | None:
-    """dmsh's default size (1/25 of the bounding diagonal), read by Gmsh, for a model dmsh failed on."""
+    """dmsh's default size (1/25 of the bounding diagonal, read by Gmsh) where dmsh failed."""
     ctx = mp.get_context("spawn")
     with ctx.Pool(1) as pool:
         try:
@@ -332,25 +397,35 @@ def one_line(exc: BaseException, prefix: str = "", width: int = 90) -> str:
 
 HEAD = (
     f"{'model':28s} {'faces':>5s} {'method':8s} {'done':>7s} {'quads':>6s} {'tris':>5s} "
-    f"{'minSJ':>6s} {'meanSJ':>6s} {'<0.3%':>6s} {'cadMin':>6s} {'cadMn':>6s} {'c<0.3%':>6s} {'wt':>3s} {'sec':>7s} {'dmsh/t':>6s} {'runs':>4s}  note"
+    f"{'minSJ':>6s} {'meanSJ':>6s} {'<0.3%':>6s} {'cadMin':>6s} {'cadMn':>6s} {'c<0.3%':>6s} "
+    f"{'wt':>3s} {'sec':>7s} {'dmsh/t':>6s} {'runs':>4s}  note"
 )
 
 
 def fmt(x, spec: str, width: int) -> str:
-    if x is None or (isinstance(x, float) and not np.isfinite(x)) or x == "":
+    if x is None or x == "" or (isinstance(x, float) and not np.isfinite(x)):
         return "-".rjust(width)
     return format(x, spec).rjust(width)
 
 
 def format_row(r: dict) -> str:
-    return (
-        f"{r['model'][:28]:28s} {fmt(r.get('faces'), 'd', 5)} {r['method']:8s} {r['done']:>7s} "
-        f"{fmt(r.get('quads'), 'd', 6)} {fmt(r.get('tris'), 'd', 5)} {fmt(r.get('min'), '.3f', 6)} "
-        f"{fmt(r.get('mean'), '.3f', 6)} {fmt(r.get('below'), '.2f', 6)} {fmt(r.get('cad_min'), '.3f', 6)} "
-        f"{fmt(r.get('cad_mean'), '.3f', 6)} {fmt(r.get('cad_below'), '.2f', 6)} "
-        f"{r.get('watertight') or '-':>3s} {fmt(r.get('seconds'), '.2f', 7)} {fmt(r.get('ratio'), '.2f', 6)} {fmt(r.get('runs'), 'd', 4)}  "
-        f"{r.get('note', '')}"
-    )
+    cells = [
+        f"{r['model'][:28]:28s}",
+        fmt(r.get("faces"), "d", 5),
+        f"{r['method']:8s}",
+        f"{r['done']:>7s}",
+        fmt(r.get("quads"), "d", 6),
+        fmt(r.get("tris"), "d", 5),
+        *(fmt(r.get(k), ".3f", 6) for k in ("min", "mean")),
+        fmt(r.get("below"), ".2f", 6),
+        *(fmt(r.get(k), ".3f", 6) for k in ("cad_min", "cad_mean")),
+        fmt(r.get("cad_below"), ".2f", 6),
+        f"{r.get('watertight') or '-':>3s}",
+        fmt(r.get("seconds"), ".2f", 7),
+        fmt(r.get("ratio"), ".2f", 6),
+        fmt(r.get("runs"), "d", 4),
+    ]
+    return " ".join(cells) + "  " + r.get("note", "")
 
 
 def summary(rows: list[dict]) -> list[str]:
@@ -398,9 +473,13 @@ def bench_model(path: Path, timeout: float) -> list[dict]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--models", nargs="*", default=None, help="file names, stems or paths (default: all)")
+    ap.add_argument(
+        "--models", nargs="*", default=None, help="file names, stems or paths (default: all)"
+    )
     ap.add_argument("--csv", default=None)
-    ap.add_argument("--timeout", type=float, default=120.0, help="seconds per Gmsh run (default 120)")
+    ap.add_argument(
+        "--timeout", type=float, default=120.0, help="seconds per Gmsh run (default 120)"
+    )
     args = ap.parse_args(argv)
     models = list_models(args.models)
     if not models:
