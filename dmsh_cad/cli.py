@@ -34,22 +34,7 @@ def _load(path: Path, size: float | None, method: str, workers: int | None = Non
     if suffix in STEP_SUFFIXES:
         from .surface import mesh_step
 
-        progress = None
-        if bar:
-            from tqdm import tqdm
-
-            pbar = tqdm(total=0, unit="face", desc="meshing", leave=False, file=sys.stderr)
-
-            def progress(done, total):
-                pbar.total = total
-                pbar.n = done
-                pbar.refresh()
-
-        try:
-            return mesh_step(path, size, method=method, workers=workers, progress=progress)
-        finally:
-            if bar:
-                pbar.close()
+        return mesh_step(path, size, method=method, workers=workers, progress=bar)
     raise GeometryError(
         f"unsupported input {path.name!r}: expected a STEP file (.step, .stp) or a .json 2D domain"
     )

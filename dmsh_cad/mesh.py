@@ -105,12 +105,18 @@ class QuadMesh:
 
     # -- quality ----------------------------------------------------------------------------
     def scaled_jacobian(self) -> np.ndarray:
-        """``(M,)`` scaled Jacobian of each quad (3D: along the surface normal)."""
-        if self.normals is None:
-            if not np.all(self.points[:, 2] == 0):
-                raise MeshingError("a non-planar mesh needs normals for its scaled Jacobian")
+        """``(M,)`` scaled Jacobian of each quad (3D: along the surface normal at each corner;
+        without normals, along each quad's own normal)."""
+        if self.normals is not None:
+            return scaled_jacobian_3d(self.points, self.quads, self.normals)
+        if np.all(self.points[:, 2] == 0):
             return scaled_jacobian(self.points[:, :2], self.quads)
-        return scaled_jacobian_3d(self.points, self.quads, self.normals)
+        # a surface mesh read from a file has no CAD normals: each quad's own normal (the cross
+        # product of its diagonals) stands in at its four corners
+        p = self.points[self.quads]
+        n = np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 1])
+        n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+        return scaled_jacobian_3d(self.points, self.quads, np.repeat(n[:, None], 4, axis=1))
 
     def quality(self) -> dict[str, float]:
         """Scaled-Jacobian summary: ``min``, ``mean``, ``var``, ``below_0.3`` (share), ``quads``."""

@@ -333,17 +333,56 @@ def _wrap(fn):
         raise GeometryError(str(exc)) from exc
 
 
-def mesh_shape(obj: Any, size: float | None = None, *, method: Method = "auto", workers: int | None = None, progress=None) -> QuadMesh:
-    """All-quad surface mesh of a CadQuery Workplane/Shape, a build123d shape or a TopoDS_Shape."""
+def _run_with_progress(model, size, method, workers, progress) -> QuadMesh:
+    if progress is True:
+        from tqdm import tqdm
+
+        with tqdm(total=len(model.faces), unit="face", desc="meshing") as bar:
+
+            def tick(done, total):
+                bar.n = done
+                bar.refresh()
+
+            return mesh_model(model, size, method=method, workers=workers, progress=tick)
+    return mesh_model(model, size, method=method, workers=workers, progress=progress or None)
+
+
+def mesh_shape(
+    obj: Any,
+    size: float | None = None,
+    *,
+    method: Method = "auto",
+    workers: int | None = None,
+    progress: bool | Callable[[int, int], None] = False,
+) -> QuadMesh:
+    """All-quad surface mesh of a CadQuery Workplane/Shape, a build123d shape or a TopoDS_Shape.
+
+    ``progress=True`` shows a tqdm bar; a callable is called as ``progress(done, total)``.
+    """
+    t = time.perf_counter()
     model = _wrap(lambda: ob.extract_model(ob.load_shape(obj)))
-    return mesh_model(model, size, method=method, workers=workers, progress=progress)
+    t_load = time.perf_counter() - t
+    mesh = _run_with_progress(model, size, method, workers, progress)
+    mesh.info["timings"] = {"load": t_load, **mesh.info["timings"]}
+    return mesh
 
 
-def mesh_step(path: str | PathLike, size: float | None = None, *, method: Method = "auto", workers: int | None = None, progress=None) -> QuadMesh:
+def mesh_step(
+    path: str | PathLike,
+    size: float | None = None,
+    *,
+    method: Method = "auto",
+    workers: int | None = None,
+    progress: bool | Callable[[int, int], None] = False,
+) -> QuadMesh:
     """All-quad surface mesh of every face of a STEP file.
 
     Returns a :class:`QuadMesh` with ``face_ids`` (the CAD face of each quad, in
     ``TopExp.MapShapes`` order) and ``info`` (per face: method and time; per stage timings).
     """
+    t = time.perf_counter()
     model = _wrap(lambda: ob.extract_model(ob.load_step(path)))
-    return mesh_model(model, size, method=method, workers=workers, progress=progress)
+    t_load = time.perf_counter() - t
+    mesh = _run_with_progress(model, size, method, workers, progress)
+    mesh.info["timings"] = {"load": t_load, **mesh.info["timings"]}
+    return mesh

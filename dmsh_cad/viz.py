@@ -27,7 +27,7 @@ def to_pyvista(mesh: QuadMesh):
     pv = _pv()
     faces = np.hstack([np.full((len(mesh.quads), 1), 4), mesh.quads]).ravel()
     poly = pv.PolyData(np.asarray(mesh.points), faces)
-    poly.cell_data["scaled_jacobian"] = mesh.scaled_jacobian() if (mesh.normals is not None or mesh.is_planar) else np.zeros(len(mesh.quads))
+    poly.cell_data["scaled_jacobian"] = mesh.scaled_jacobian()
     poly.cell_data["face_id"] = np.asarray(mesh.face_ids)
     return poly
 

@@ -110,3 +110,35 @@ def test_bad_step_input(tmp_path):
 )
 def test_poles_and_apexes_are_flattened(make):
     closed_ok(mesh_shape(make(), workers=1))
+
+
+def test_cli_on_step(tmp_path):
+    import subprocess
+    import sys
+
+    run = lambda *a: subprocess.run([sys.executable, "-m", "dmsh_cad", *a], capture_output=True, text=True, cwd=ROOT)  # noqa: E731
+    step = str(ROOT / "samples" / "step" / "cube.step")
+    r = run("mesh", step, "-o", str(tmp_path / "cube.msh"), "--workers", "1")
+    assert r.returncode == 0, r.stderr
+    assert "faces 6" in r.stdout and (tmp_path / "cube.msh").exists()
+    r = run("info", step)
+    assert r.returncode == 0 and "6 faces" in r.stdout
+    png = tmp_path / "cube.png"
+    r = run("view", str(tmp_path / "cube.msh"), "--screenshot", str(png))
+    assert r.returncode == 0, r.stderr
+    assert png.stat().st_size > 10_000
+    notstep = tmp_path / "x.step"
+    notstep.write_text("garbage")
+    for cmd in (("mesh", str(notstep)), ("info", str(notstep)), ("mesh", str(tmp_path / "none.step"))):
+        r = run(*cmd)
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_cadquery_plugin_and_build123d():
+    import dmsh_cad.cadquery  # noqa: F401
+
+    m = cq.Workplane().box(10, 10, 5).quad_mesh(size=2.0)
+    closed_ok(m)
+    assert m.quality()["min"] == pytest.approx(1.0)  # mapped grids on a box
+    bd = pytest.importorskip("build123d")
+    closed_ok(dmsh_cad.mesh_shape(bd.Cylinder(2, 5), workers=1))
