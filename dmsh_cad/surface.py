@@ -174,7 +174,10 @@ def mesh_model(
             uv_i, xyz_i = _repair_3d(model, face, quads, uv_b, xyz_b, uv_i, xyz_i)
             interior_xyz.append(xyz_i)
         else:
-            xy, pinned = _pin_poles(model, face, a, b, xy, quads, nb)
+            bgids = [gid(k) for k in keys]
+            xy, pinned = _pin_poles(model, face, a, b, xy, quads, nb, set(bgids))
+            poles = {model.edges[ei].vertices[0] for w in model.faces[face].wires for ei, _ in w if model.edges[ei].degenerate}
+            pinned = pinned + [i for i, g in enumerate(bgids) if g in poles]
             xyz_i, uv_i = ob.lift_to_face(model, face, a, b, xy[nb:])
             interior_xyz.append(xyz_i)
         local_to_global = np.empty(len(xy), dtype=np.int64)
@@ -292,14 +295,20 @@ def _repair_3d(model, face, quads, uv_b, xyz_b, uv_i, xyz_i, below: float = 0.05
     return uv[nb:], xyz[nb:]
 
 
-def _pin_poles(model, face, origin, frame, xy, quads, nb):
-    """Put a node exactly on each pole/apex of a flattened face, then re-smooth around it.
+def _pin_poles(model, face, origin, frame, xy, quads, nb, on_boundary):
+    """Put a node exactly on each interior pole/apex of a flattened face, then re-smooth.
 
-    A quad that straddles an apex would fold over it once lifted onto the cone.
+    A quad that straddles an apex would fold over it once lifted onto the cone. A pole that is a
+    corner of the face's boundary (a spherical corner patch) is a boundary node already.
     """
     from agents.geometry.smoothing import smooth
 
-    poles = {model.edges[ei].vertices[0] for w in model.faces[face].wires for ei, _ in w if model.edges[ei].degenerate}
+    poles = {
+        model.edges[ei].vertices[0]
+        for w in model.faces[face].wires
+        for ei, _ in w
+        if model.edges[ei].degenerate
+    } - set(on_boundary)
     if not poles or len(xy) == nb:
         return xy, []
     xy = xy.copy()
