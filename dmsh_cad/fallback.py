@@ -386,7 +386,12 @@ class _Builder:
 # the driver
 # ------------------------------------------------------------------------------------------
 def _size_field(C: np.ndarray, loops: Sequence[np.ndarray], grading: float = 0.25):
-    """h(x) = min over coarse boundary vertices v of (h_v + grading * |x - v|)."""
+    """Target coarse edge length inside the region, from the coarse boundary spacing h_v.
+
+    The inverse-distance-weighted mean of h_v (weights 1/d^2), so that every stretch of boundary
+    is met by elements of its own size, capped by ``min_v(h_v + grading * |x - v|)`` so that a
+    fine feature is not swamped by a coarse neighbour.
+    """
     vs, hs = [], []
     for lp in loops:
         Q = C[lp]
@@ -401,7 +406,10 @@ def _size_field(C: np.ndarray, loops: Sequence[np.ndarray], grading: float = 0.2
         out = np.empty(len(x))
         for s in range(0, len(x), 512):
             d = np.linalg.norm(x[s : s + 512, None, :] - V[None], axis=-1)
-            out[s : s + 512] = np.minimum((H[None] + grading * d).min(axis=1), hmax)
+            w = 1.0 / np.maximum(d, 1e-12 * hmax) ** 2
+            idw = (w * H[None]).sum(axis=1) / w.sum(axis=1)
+            cap = (H[None] + 4 * grading * d).min(axis=1)
+            out[s : s + 512] = np.minimum(np.minimum(idw, cap), hmax)
         return out
 
     return size

@@ -14,12 +14,8 @@ def default_size(model: BRepModel) -> float:
     return model.diagonal / 25.0
 
 
-def _thickness(model: BRepModel, size: float) -> np.ndarray:
-    """``(E,)`` local thickness at each edge: the median over its samples of the distance, within
-    any face that uses it, to the nearest edge of that face that shares no vertex with it (inf
-    where there is none)."""
-    from scipy.spatial import cKDTree
-
+def _edge_samples(model: BRepModel, size: float) -> dict[int, np.ndarray]:
+    """3D points along each non-degenerate edge, about four per ``size``, 8 to 256 of them."""
     import occ_bridge as ob
 
     pts = {}
@@ -27,6 +23,15 @@ def _thickness(model: BRepModel, size: float) -> np.ndarray:
         if not e.degenerate and e.length > 0:
             k = int(np.clip(np.ceil(4 * e.length / size), 8, 256))
             pts[e.index] = ob.sample_edge(model, e.index, k)[1]
+    return pts
+
+
+def _thickness(model: BRepModel, pts: dict[int, np.ndarray]) -> np.ndarray:
+    """``(E,)`` local thickness at each edge: the median over its samples of the distance, within
+    any face that uses it, to the nearest edge of that face that shares no vertex with it (inf
+    where there is none)."""
+    from scipy.spatial import cKDTree
+
     out = np.full(len(model.edges), np.inf)
     for f in model.faces:
         es = sorted({ei for w in f.wires for ei, _ in w if ei in pts})
@@ -50,26 +55,49 @@ def _thickness(model: BRepModel, size: float) -> np.ndarray:
     return out
 
 
+def _graded(model: BRepModel, pts: dict[int, np.ndarray], h: np.ndarray, grading: float):
+    """Per-sample size after spreading each edge's size over its faces: ``min_j (h_j + g d)``."""
+    hs = {e: np.full(len(p), h[e]) for e, p in pts.items()}
+    for f in model.faces:
+        es = sorted({ei for w in f.wires for ei, _ in w if ei in pts})
+        if len(es) < 2:
+            continue
+        P = np.concatenate([pts[e] for e in es])
+        H = np.concatenate([np.full(len(pts[e]), h[e]) for e in es])
+        out = np.empty(len(P))
+        for s in range(0, len(P), 256):
+            d = np.linalg.norm(P[s : s + 256, None, :] - P[None], axis=-1)
+            out[s : s + 256] = (H[None] + grading * d).min(axis=1)
+        start = 0
+        for e in es:
+            k = len(pts[e])
+            hs[e] = np.minimum(hs[e], out[start : start + k])
+            start += k
+    return hs
+
+
 def edge_segments(
     model: BRepModel,
     size: float,
     *,
     chord_angle: float = np.deg2rad(22.5),
     min_size: float | None = None,
-    grading: float | None = None,
+    grading: float = 0.3,
 ) -> np.ndarray:
     """``(E,)`` segment count per edge, at least 1.
 
-    The local size on an edge is the global ``size``, limited by curvature so that one segment
-    turns by at most ``chord_angle`` (16 segments per full circle), by the local thickness of
-    the faces it bounds (a thin strip is not crossed by one long quad), optionally by
-    ``grading`` times the size of the edges it meets at its vertices (off by default: with
-    evenly spaced nodes it refines a whole long edge for one short neighbour); never below
-    ``min_size`` (default ``size / 20``). Degenerate edges get 1.
+    The size on an edge is the global ``size``, limited by curvature so that one segment turns
+    by at most ``chord_angle`` (16 segments per full circle) and by the local thickness of the
+    faces it bounds (a thin strip is not crossed by one long quad), never below ``min_size``
+    (default ``size / 20``). Each face then spreads its edges' sizes over itself, growing by
+    ``grading`` per unit of distance, so a long edge near a small hole is refined where it
+    passes the hole; the count is the integral of ``1 / h`` along the edge. Degenerate edges
+    get 1.
     """
     min_size = size / 20.0 if min_size is None else min_size
     h = np.full(len(model.edges), float(size))
-    thick = _thickness(model, size)
+    pts = _edge_samples(model, size)
+    thick = _thickness(model, pts)
     for e in model.edges:
         if e.degenerate or e.length <= 0:
             continue
@@ -78,22 +106,10 @@ def edge_segments(
             h[e.index] = min(h[e.index], chord_angle / kmax)
         h[e.index] = min(h[e.index], 1.5 * thick[e.index])
     h = np.maximum(h, min_size)
-    # grading: an edge is at most `grading` times coarser than the edges at its vertices
-    live = [e for e in model.edges if not e.degenerate and e.length > 0]
-    for _ in range(8 if grading else 0):
-        hv = np.full(len(model.vertices), np.inf)
-        for e in live:
-            for v in e.vertices:
-                hv[v] = min(hv[v], h[e.index])
-        changed = False
-        for e in live:
-            lim = grading * min(hv[e.vertices[0]], hv[e.vertices[1]])
-            if h[e.index] > lim * (1 + 1e-9):
-                h[e.index] = lim
-                changed = True
-        if not changed:
-            break
+    hs = _graded(model, pts, h, grading) if grading else {e: np.full(len(p), h[e]) for e, p in pts.items()}
     out = np.ones(len(model.edges), dtype=np.int64)
-    for e in live:
-        out[e.index] = max(1, int(np.ceil(e.length / h[e.index] - 1e-9)))
+    for e, p in pts.items():
+        seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        hm = np.maximum(0.5 * (hs[e][1:] + hs[e][:-1]), min_size)
+        out[e] = max(1, int(np.ceil((seg / hm).sum() - 1e-6)))
     return out
