@@ -167,29 +167,41 @@ def mesh_model(
         keys = [k for _, ks in loops for k in ks]
         nb = len(keys)
         uv_b = np.concatenate([uv for uv, _ in loops])
+        xyz_b = edge_xyz[[gid(k) for k in keys]]
+        movable = np.ones(len(xy), dtype=bool)
+        movable[:nb] = False
         if kind == "uv":
-            uv_i = np.linalg.solve(a, xy[nb:].T).T
-            xyz_b = edge_xyz[[gid(k) for k in keys]]
-            xyz_i = ob.uv_to_xyz(model, face, uv_i)
-            uv_i, xyz_i = _repair_3d(model, face, quads, uv_b, xyz_b, uv_i, xyz_i)
-            interior_xyz.append(xyz_i)
+            q = quads[:, ::-1] if model.faces[face].reversed else quads
+            c2 = np.concatenate([uv_b, np.linalg.solve(a, xy[nb:].T).T])
+            xyz = np.concatenate([xyz_b, ob.uv_to_xyz(model, face, c2[nb:])])
+            nrm = ob.surface_normals(model, face, c2)
+
+            def lift(c, face=face):
+                return ob.uv_to_xyz(model, face, c), ob.surface_normals(model, face, c)
+
         else:
+            q = quads  # the plane frame of a flattened face already faces outward
             bgids = [gid(k) for k in keys]
             xy, pinned = _pin_poles(model, face, a, b, xy, quads, nb, set(bgids))
             poles = {model.edges[ei].vertices[0] for w in model.faces[face].wires for ei, _ in w if model.edges[ei].degenerate}
             pinned = pinned + [i for i, g in enumerate(bgids) if g in poles]
+            c2 = xy.copy()
             xyz_i, uv_i = ob.lift_to_face(model, face, a, b, xy[nb:])
-            interior_xyz.append(xyz_i)
+            xyz = np.concatenate([xyz_b, xyz_i])
+            nrm = ob.surface_normals(model, face, np.concatenate([uv_b, uv_i]))
+            nrm[pinned] = b[2]  # no normal at a pole: the flattening direction stands in
+            movable[pinned] = False
+
+            def lift(c, face=face, a=a, b=b):
+                x, uv = ob.lift_to_face(model, face, a, b, c)
+                return x, ob.surface_normals(model, face, uv)
+
+        _repair_3d(q, c2, xyz, nrm, movable, lift)
+        interior_xyz.append(xyz[nb:])
         local_to_global = np.empty(len(xy), dtype=np.int64)
         local_to_global[:nb] = [gid(k) for k in keys]
-        local_to_global[nb:] = np.arange(next_id, next_id + len(uv_i))
-        next_id += len(uv_i)
-        nrm = ob.surface_normals(model, face, np.concatenate([uv_b, uv_i]))
-        if kind == "flat" and pinned:
-            nrm[pinned] = b[2]  # no normal at an apex: the flattening direction stands in
-        q = quads
-        if kind == "uv" and model.faces[face].reversed:
-            q = q[:, ::-1]  # the plane frame of a flattened face already faces outward
+        local_to_global[nb:] = np.arange(next_id, next_id + len(xy) - nb)
+        next_id += len(xy) - nb
         all_quads.append(local_to_global[q])
         all_normals.append(nrm[q])
         all_fids.append(np.full(len(q), face, dtype=np.int64))
@@ -239,60 +251,56 @@ def _sj3(xyz: np.ndarray, nrm: np.ndarray, quads: np.ndarray) -> np.ndarray:
     return scaled_jacobian_3d(xyz, quads, nrm[quads] if nrm.ndim == 2 else nrm)
 
 
-def _repair_3d(model, face, quads, uv_b, xyz_b, uv_i, xyz_i, below: float = 0.05, sweeps: int = 3):
-    """Move interior nodes in UV to lift the 3D quality of the face's worst quads.
+def _repair_3d(quads, c2, xyz, nrm, movable, lift, below: float = 0.2, sweeps: int = 3):
+    """Move nodes in their 2D frame to lift the 3D quality of a face's worst quads.
 
-    The planar mesh is valid in the face's affinely scaled UV; where the parametrisation is far
-    from uniform (B-splines) a quad can still fold in 3D. A compass search in UV, scored by the
-    3D scaled Jacobian of the node's quads, repairs those few nodes.
+    The planar mesh is valid in the face's 2D frame (scaled UV, or the flattening plane); where
+    that frame is far from isometric (B-splines, steep flattened caps) a quad can still fold in
+    3D. A compass search in 2D, scored by the 3D scaled Jacobian of the node's quads (points and
+    normals from ``lift``), repairs those few nodes.
+
+    Args:
+        quads: ``(m, 4)`` local quads, counter-clockwise seen from outside.
+        c2, xyz, nrm: ``(n, 2)``, ``(n, 3)``, ``(n, 3)`` local nodes (modified in place).
+        movable: ``(n,)`` bool.
+        lift: ``(k, 2) -> ((k, 3) points, (k, 3) normals)``.
     """
     from agents.geometry.smoothing import node_quads
 
-    nb = len(uv_b)
-    uv = np.concatenate([uv_b, uv_i])
-    xyz = np.concatenate([xyz_b, xyz_i])
-    nrm = ob.surface_normals(model, face, uv)
-    if model.faces[face].reversed:
-        quads = quads[:, ::-1]
-    sj = _sj3(xyz, nrm, quads)
-    if sj.min() >= below:
-        return uv_i, xyz_i
-    ptr, idx = node_quads(len(uv), quads)
+    if _sj3(xyz, nrm, quads).min() >= below:
+        return
+    ptr, idx = node_quads(len(c2), quads)
     dirs = np.array([[np.cos(t), np.sin(t)] for t in np.linspace(0, 2 * np.pi, 8, endpoint=False)])
     for _ in range(sweeps):
         sj = _sj3(xyz, nrm, quads)
-        nodes = [i for i in np.unique(quads[sj < below]) if i >= nb]
+        nodes = [i for i in np.unique(quads[sj < below]) if movable[i]]
         if not nodes:
             break
         for i in nodes:
-            qs = idx[ptr[i] : ptr[i + 1]]
-            ring = quads[qs]
+            ring = quads[idx[ptr[i] : ptr[i + 1]]]
             sub = np.unique(ring)
-            loc = {g: k for k, g in enumerate(sub)}
-            rq = np.vectorize(loc.get)(ring)
+            rq = np.searchsorted(sub, ring)
             P, N = xyz[sub].copy(), nrm[sub].copy()
-            me = loc[i]
+            me = int(np.searchsorted(sub, i))
             best = _sj3(P, N, rq).min()
-            best_uv = uv[i].copy()
-            h = 0.25 * np.mean(np.linalg.norm(uv[sub] - uv[i], axis=1))
+            best_c = c2[i].copy()
+            h = 0.25 * np.mean(np.linalg.norm(c2[sub] - c2[i], axis=1))
             for _step in range(12):
-                cands = best_uv + h * dirs
-                cx = ob.uv_to_xyz(model, face, cands)
-                cn = ob.surface_normals(model, face, cands)
+                cands = best_c + h * dirs
+                cx, cn = lift(cands)
                 vals = []
                 for c in range(len(cands)):
                     P[me], N[me] = cx[c], cn[c]
                     vals.append(_sj3(P, N, rq).min())
                 c = int(np.argmax(vals))
                 if vals[c] > best + 1e-6:
-                    best, best_uv = vals[c], cands[c]
+                    best, best_c = vals[c], cands[c]
                 else:
                     h *= 0.5
-            if np.any(best_uv != uv[i]):
-                uv[i] = best_uv
-                xyz[i] = ob.uv_to_xyz(model, face, best_uv[None])[0]
-                nrm[i] = ob.surface_normals(model, face, best_uv[None])[0]
-    return uv[nb:], xyz[nb:]
+            if np.any(best_c != c2[i]):
+                c2[i] = best_c
+                x1, n1 = lift(best_c[None])
+                xyz[i], nrm[i] = x1[0], n1[0]
 
 
 def _pin_poles(model, face, origin, frame, xy, quads, nb, on_boundary):
