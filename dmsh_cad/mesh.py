@@ -129,7 +129,8 @@ class QuadMesh:
 
         Checks: at least one quad, no repeated node in a quad, every edge in at most two quads
         (exactly two when ``closed``), no inverted quad (scaled Jacobian > 0), and no two
-        distinct nodes closer than ``tol`` (default 1e-9 of the bounding-box diagonal).
+        distinct nodes of one connected piece closer than ``tol`` (default 1e-9 of the
+        bounding-box diagonal; touching bodies of an assembly may share positions).
         """
         if len(self.quads) == 0:
             raise MeshingError("the mesh has no quads")
@@ -149,9 +150,18 @@ class QuadMesh:
         tol = 1e-9 * diag if tol is None else tol
         from scipy.spatial import cKDTree
 
-        pairs = cKDTree(p).query_pairs(tol)
-        if pairs:
-            raise MeshingError(f"{len(pairs)} pairs of distinct nodes closer than {tol:.3g}")
+        pairs = np.array(sorted(cKDTree(p).query_pairs(tol)), dtype=np.int64).reshape(-1, 2)
+        if len(pairs):
+            # separate bodies of an assembly may touch: only nodes of one connected piece count
+            from scipy.sparse import coo_matrix
+            from scipy.sparse.csgraph import connected_components
+
+            e = self.edges
+            g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(len(self.points),) * 2)
+            _, comp = connected_components(g, directed=False)
+            same = comp[used[pairs[:, 0]]] == comp[used[pairs[:, 1]]]
+            if np.any(same):
+                raise MeshingError(f"{int(same.sum())} pairs of distinct nodes closer than {tol:.3g}")
         return self
 
     # -- transforms and output --------------------------------------------------------------

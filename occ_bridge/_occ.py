@@ -398,9 +398,15 @@ def lift_to_face(
     uv = np.empty((len(xy), 2))
     for i, (x, y) in enumerate(xy):
         p = origin + x * frame[0] + y * frame[1]
-        inter.Perform(gp_Lin(gp_Pnt(*p), d), -1e300, 1e300)
+        if not np.all(np.isfinite(p)):
+            raise OccError(f"face {face}: a non-finite point to lift")
         best = None
-        if inter.IsDone():
+        try:
+            inter.Perform(gp_Lin(gp_Pnt(*p), d), -1e300, 1e300)
+            done = inter.IsDone()
+        except Exception:  # OCP raises Standard_Failure subclasses; fall back to projection
+            done = False
+        if done:
             for k in range(1, inter.NbPnt() + 1):
                 w = abs(inter.WParameter(k))
                 if best is None or w < best[0]:
