@@ -26,13 +26,12 @@ def _edge_samples(model: BRepModel, size: float) -> dict[int, np.ndarray]:
     return pts
 
 
-def _thickness(model: BRepModel, pts: dict[int, np.ndarray]) -> np.ndarray:
-    """``(E,)`` local thickness at each edge: the median over its samples of the distance, within
-    any face that uses it, to the nearest edge of that face that shares no vertex with it (inf
-    where there is none)."""
+def _thickness(model: BRepModel, pts: dict[int, np.ndarray]) -> dict[int, np.ndarray]:
+    """Local thickness at each sample of each edge: the distance, within any face that uses the
+    edge, to the nearest edge of that face that shares no vertex with it (inf where none)."""
     from scipy.spatial import cKDTree
 
-    out = np.full(len(model.edges), np.inf)
+    out = {e: np.full(len(p), np.inf) for e, p in pts.items()}
     for f in model.faces:
         es = sorted({ei for w in f.wires for ei, _ in w if ei in pts})
         if len(es) < 2:
@@ -47,23 +46,19 @@ def _thickness(model: BRepModel, pts: dict[int, np.ndarray]) -> np.ndarray:
             d, j = np.atleast_2d(d), np.atleast_2d(j)
             other = lab[j]
             ok = np.array([[o != e and not (v & set(model.edges[o].vertices)) for o in row] for row in other])
-            near = np.where(ok, d, np.inf).min(axis=1)
-            near = near[np.isfinite(near)]
-            if len(near):
-                # the median, not the minimum: a tapering strip is sized by its typical width
-                out[e] = min(out[e], float(np.median(near)))
+            out[e] = np.minimum(out[e], np.where(ok, d, np.inf).min(axis=1))
     return out
 
 
-def _graded(model: BRepModel, pts: dict[int, np.ndarray], h: np.ndarray, grading: float):
-    """Per-sample size after spreading each edge's size over its faces: ``min_j (h_j + g d)``."""
-    hs = {e: np.full(len(p), h[e]) for e, p in pts.items()}
+def _graded(model: BRepModel, pts: dict[int, np.ndarray], hs: dict[int, np.ndarray], grading: float):
+    """Per-sample sizes after spreading them over each face: ``min_j (h_j + grading * d)``."""
+    hs = {e: h.copy() for e, h in hs.items()}
     for f in model.faces:
         es = sorted({ei for w in f.wires for ei, _ in w if ei in pts})
         if len(es) < 2:
             continue
         P = np.concatenate([pts[e] for e in es])
-        H = np.concatenate([np.full(len(pts[e]), h[e]) for e in es])
+        H = np.concatenate([hs[e] for e in es])
         out = np.empty(len(P))
         for s in range(0, len(P), 256):
             d = np.linalg.norm(P[s : s + 256, None, :] - P[None], axis=-1)
@@ -87,26 +82,27 @@ def edge_segments(
     """``(E,)`` segment count per edge, at least 1.
 
     The size on an edge is the global ``size``, limited by curvature so that one segment turns
-    by at most ``chord_angle`` (16 segments per full circle) and by the local thickness of the
-    faces it bounds (a thin strip is not crossed by one long quad), never below ``min_size``
+    by at most ``chord_angle`` (16 segments per full circle) and, sample by sample, by the local
+    thickness of the faces it bounds (a thin strip is not crossed by one long quad), never below
+    ``min_size``
     (default ``size / 20``). Each face then spreads its edges' sizes over itself, growing by
     ``grading`` per unit of distance, so a long edge near a small hole is refined where it
     passes the hole; the count is the integral of ``1 / h`` along the edge. Degenerate edges
     get 1.
     """
     min_size = size / 20.0 if min_size is None else min_size
-    h = np.full(len(model.edges), float(size))
     pts = _edge_samples(model, size)
     thick = _thickness(model, pts)
-    for e in model.edges:
-        if e.degenerate or e.length <= 0:
-            continue
-        kmax = float(np.max(e.curvature)) if len(e.curvature) else 0.0
+    hs = {}
+    for e in pts:
+        ed = model.edges[e]
+        h = float(size)
+        kmax = float(np.max(ed.curvature)) if len(ed.curvature) else 0.0
         if kmax > 0:
-            h[e.index] = min(h[e.index], chord_angle / kmax)
-        h[e.index] = min(h[e.index], 1.5 * thick[e.index])
-    h = np.maximum(h, min_size)
-    hs = _graded(model, pts, h, grading) if grading else {e: np.full(len(p), h[e]) for e, p in pts.items()}
+            h = min(h, chord_angle / kmax)
+        hs[e] = np.maximum(np.minimum(h, 1.5 * thick[e]), min_size)
+    if grading:
+        hs = _graded(model, pts, hs, grading)
     out = np.ones(len(model.edges), dtype=np.int64)
     for e, p in pts.items():
         seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
