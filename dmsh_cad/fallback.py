@@ -178,13 +178,10 @@ def _bad_chords(P: np.ndarray, work, segs_all) -> list[tuple[int, int, int]]:
         owner = fine_owner[f]
         if owner == a:
             continue
+        # touching at a coarse vertex both share is fine; anything more is a crossing
         inter = shapely.intersection(cg[a], fg[f])
         shared = ends[a] & ends[owner]
-        if shared and all(inter.equals(shapely.Point(P[v])) for v in shared) and not inter.is_empty:
-            continue
-        if shared and inter.geom_type == "Point" and any(
-            inter.equals(shapely.Point(P[v])) for v in shared
-        ):
+        if inter.geom_type == "Point" and any(inter.equals(shapely.Point(P[v])) for v in shared):
             continue
         bad.add(a)
     return [meta[k] for k in sorted(bad)]
