@@ -60,6 +60,7 @@ def mesh_model(
     method: Method = "auto",
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    counts: np.ndarray | None = None,
 ) -> QuadMesh:
     """Mesh every face of an extracted model into one conforming all-quad mesh.
 
@@ -69,6 +70,8 @@ def mesh_model(
         method: as in :func:`dmsh_cad.mesh_polygon`, per face.
         workers: processes for the per-face meshing (default: all cores; 1 = serial).
         progress: called as ``progress(done, total)`` after each face.
+        counts: segment count per edge to start from instead of :func:`edge_segments`
+            (parity is still fixed).
     """
     if method not in ("auto", "agent", "expert", "fallback"):
         raise OptionError(f"unknown method {method!r}: use auto, agent, expert or fallback")
@@ -81,7 +84,7 @@ def mesh_model(
         size = default_size(model)
     if not (np.isfinite(size) and size > 0):
         raise OptionError(f"size must be a positive number, got {size!r}")
-    n = fix_parity(model, edge_segments(model, size))
+    n = fix_parity(model, edge_segments(model, size) if counts is None else np.asarray(counts))
     timings["sizing+parity"] = time.perf_counter() - t0
 
     # every edge sampled once: vertex nodes, then each edge's interior nodes

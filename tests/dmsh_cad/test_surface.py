@@ -142,3 +142,15 @@ def test_cadquery_plugin_and_build123d():
     assert m.quality()["min"] == pytest.approx(1.0)  # mapped grids on a box
     bd = pytest.importorskip("build123d")
     closed_ok(dmsh_cad.mesh_shape(bd.Cylinder(2, 5), workers=1))
+
+
+def test_given_counts_are_used_and_made_even():
+    from dmsh_cad.surface import mesh_model
+
+    m = ob.extract_model(ob.load_shape(cq.Workplane().box(2, 1, 1)))
+    n = np.full(len(m.edges), 3)
+    n[0] = 4  # two faces odd: parity adds one segment on a path between them
+    mesh = mesh_model(m, workers=1, counts=n)
+    closed_ok(mesh)
+    got = np.array(mesh.info["edge_segments"])
+    assert np.all(got >= n) and got.sum() - n.sum() <= 2
