@@ -1,5 +1,5 @@
 """Gymnasium environments of the paper (section 3.1 for the mesher).
 
-Only the reward terms and the reference-vertex score exist so far (`reward.py`); the environment
-itself is the subject of the meshing-environment issue.
+So far: the reward terms and the reference-vertex score (`reward.py`) and the polar observation
+(`state.py`); the environment itself, its repair loop and the expert are still to come.
 """

@@ -1,0 +1,105 @@
+"""The mesher's 19-dimensional, rotation-invariant polar observation (paper section 3.1.2).
+
+Front loops are counter-clockwise with the region on their left; vertex ``i - 1`` is the left
+neighbour ``v_L1`` of the reference vertex ``v0 = i`` and ``i + 1`` the right one ``v_R1``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+
+__all__ = ["N_NEIGH", "N_FAN", "BETA", "STATE_DIM", "local_frame", "observe"]
+
+N_NEIGH = 3
+N_FAN = 3
+BETA = 6.0  # L_scale = BETA * L_target
+STATE_DIM = 2 * (2 * N_NEIGH + N_FAN) + 1
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v)
+    return v / n if n > 0 else v
+
+
+def local_frame(front: np.ndarray, i: int, region: shapely.Polygon, eps: float | None = None) -> np.ndarray:
+    """``(2, 2)`` rows x, y of the local frame at vertex i: x on the bisector of the two
+    neighbours, flipped to point into the region when the test point ``v0 + eps x`` is outside;
+    y is x turned 90 degrees counter-clockwise."""
+    n = len(front)
+    v0 = front[i]
+    uL = _unit(front[(i - 1) % n] - v0)
+    uR = _unit(front[(i + 1) % n] - v0)
+    b = uL + uR
+    if np.linalg.norm(b) < 1e-9:  # straight: the left normal of the front
+        b = np.array([-uR[1], uR[0]])
+    b = _unit(b)
+    if eps is None:
+        eps = 1e-3 * min(np.linalg.norm(front[(i - 1) % n] - v0), np.linalg.norm(front[(i + 1) % n] - v0))
+    if not region.contains(shapely.Point(v0 + eps * b)):
+        b = -b
+    return np.array([b, [-b[1], b[0]]])
+
+
+def _polar(frame: np.ndarray, v0: np.ndarray, p: np.ndarray, l_scale: float) -> tuple[float, float]:
+    d = frame @ (p - v0)
+    return float(np.hypot(*d) / l_scale), float(np.arctan2(d[1], d[0]) / np.pi)
+
+
+def _ray_hit(v0, direction, front, skip, l_scale):
+    """Distance along a ray from v0 to the first front edge it meets (edges in ``skip`` aside)."""
+    n = len(front)
+    a = front
+    b = np.roll(front, -1, axis=0)
+    e = b - a
+    w = a - v0
+    den = direction[0] * e[:, 1] - direction[1] * e[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / den  # along the ray
+        s = (w[:, 0] * direction[1] - w[:, 1] * direction[0]) / den  # along the edge
+    ok = (np.abs(den) > 1e-14) & (t > 1e-12) & (s >= 0) & (s <= 1)
+    ok[list(skip)] = False
+    if not ok.any():
+        return l_scale
+    return float(min(t[ok].min(), l_scale))
+
+
+def observe(
+    front: np.ndarray, i: int, l_target: float, area_ratio: float, region: shapely.Polygon | None = None
+) -> np.ndarray:
+    """``(19,)`` float32 observation at reference vertex i of a counter-clockwise front.
+
+    Layout: (r, phi) of the 3 left then the 3 right neighbours, (r, phi) of the 3 fan-ray hits in
+    the wedge between v_L1 and v_R1, then the remaining-area ratio. r is over
+    ``L_scale = 6 L_target`` (fan rays that hit nothing within L_scale give r = 1); phi is over pi.
+    """
+    front = np.asarray(front, dtype=float)
+    n = len(front)
+    region = shapely.Polygon(front) if region is None else region
+    l_scale = BETA * l_target
+    v0 = front[i]
+    frame = local_frame(front, i, region)
+    out = []
+    for k in range(1, N_NEIGH + 1):
+        out.extend(_polar(frame, v0, front[(i - k) % n], l_scale))
+    for k in range(1, N_NEIGH + 1):
+        out.extend(_polar(frame, v0, front[(i + k) % n], l_scale))
+    # fan rays: evenly inside the wedge from v_R1's direction to v_L1's, through the interior
+    dL = frame @ (front[(i - 1) % n] - v0)
+    dR = frame @ (front[(i + 1) % n] - v0)
+    aL = np.arctan2(dL[1], dL[0])
+    aR = np.arctan2(dR[1], dR[0])
+    # the wedge contains the x axis (angle 0): aR <= 0 <= aL after unwrapping
+    if aL < 0:
+        aL += 2 * np.pi
+    if aR > 0:
+        aR -= 2 * np.pi
+    skip = {(i - 1) % n, i}  # the two edges at v0
+    for k in range(1, N_FAN + 1):
+        ang = aR + (aL - aR) * k / (N_FAN + 1)
+        dloc = np.array([np.cos(ang), np.sin(ang)])
+        dglob = frame.T @ dloc
+        r = _ray_hit(v0, dglob, front, skip, l_scale)
+        out.extend((r / l_scale, float(ang / np.pi)))
+    out.append(float(area_ratio))
+    return np.asarray(out, dtype=np.float32)
