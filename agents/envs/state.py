@@ -48,7 +48,6 @@ def _polar(frame: np.ndarray, v0: np.ndarray, p: np.ndarray, l_scale: float) -> 
 
 def _ray_hit(v0, direction, front, skip, l_scale):
     """Distance along a ray from v0 to the first front edge it meets (edges in ``skip`` aside)."""
-    n = len(front)
     a = front
     b = np.roll(front, -1, axis=0)
     e = b - a
