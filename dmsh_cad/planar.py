@@ -25,9 +25,40 @@ __all__ = ["mesh_polygon", "prepare_region", "Method", "METHODS"]
 Method = Literal["auto", "agent", "expert", "fallback"]
 RegionMesher = Callable[[np.ndarray, Sequence[np.ndarray]], tuple[np.ndarray, np.ndarray]]
 
-#: method name -> region mesher; "auto" tries these in order
-METHODS: dict[str, RegionMesher] = {"fallback": mesh_region}
-AUTO_ORDER: tuple[str, ...] = ("agent", "expert", "fallback")
+def mesh_region_expert(points: np.ndarray, loops: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The rule-based expert playing the meshing environment on one simply connected region."""
+    from agents.envs.mesh_env import MeshEnv
+    from agents.geometry.quality import scaled_jacobian
+    from agents.geometry.smoothing import smooth
+    from agents.mesher.expert import run_expert
+
+    if len(loops) != 1:
+        raise MeshingError("the expert meshes simply connected regions (holes need the hole agent)")
+    loop = np.asarray(loops[0])
+    env = MeshEnv()
+    env.reset(seed=0, options={"loops": [points[loop]]})
+    finished, steps, _ = run_expert(env)
+    if not finished:
+        raise MeshingError(f"the expert did not finish ({steps} steps, {len(env.front)} front nodes left)")
+    P, Q = env.mesh()
+    n = len(loop)
+    # env node k < n is loop[k]; the rest are new
+    ids = np.concatenate([loop, np.arange(len(points), len(points) + len(P) - n)])
+    out = np.concatenate([points, P[n:]])
+    quads = ids[Q]
+    fixed = np.zeros(len(out), dtype=bool)
+    fixed[: len(points)] = True
+    out = smooth(out, quads, fixed)
+    if scaled_jacobian(out, quads).min() <= 0:
+        raise MeshingError("the expert's mesh has inverted quads after smoothing")
+    return out, quads
+
+
+#: method name -> region mesher
+METHODS: dict[str, RegionMesher] = {"expert": mesh_region_expert, "fallback": mesh_region}
+#: what "auto" tries, in order. The expert is left out for now: where both finish on the shared
+#: domains its quality is below the fallback's (see the meshing-environment issue's note).
+AUTO_ORDER: tuple[str, ...] = ("agent", "fallback")
 
 
 def _as_loop(obj, name: str) -> np.ndarray:

@@ -48,11 +48,12 @@ class MeshEnv(gym.Env):
         self,
         max_steps: int = 2000,
         fail_threshold: int = 4,
-        max_failures: int = 12,
+        max_failures: int = 24,
         r_finish: float = 10.0,
         deadlock_penalty: float = -10.0,
         invalid_penalty: float = -1.0,
         alpha: float = 2.0,
+        min_quality: float = 0.05,
     ):
         self.max_steps = max_steps
         self.fail_threshold = fail_threshold
@@ -61,6 +62,7 @@ class MeshEnv(gym.Env):
         self.deadlock_penalty = deadlock_penalty
         self.invalid_penalty = invalid_penalty
         self.alpha = alpha
+        self.min_quality = min_quality
         self.observation_space = spaces.Box(-1e3, 1e3, shape=(STATE_DIM,), dtype=np.float32)
         self.action_space = spaces.Tuple(
             (spaces.Discrete(2), spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32))
@@ -95,6 +97,7 @@ class MeshEnv(gym.Env):
         self.steps = 0
         self.c_fail = 0
         self.total_failures = 0
+        self.streak = 0
         self.blacklist: dict[int, int] = {}
         self.strikes: dict[int, int] = {}
         self._select()
@@ -140,6 +143,10 @@ class MeshEnv(gym.Env):
         return f, np.roll(f, -1, axis=0)
 
     def _valid(self, quad_xy: np.ndarray) -> bool:
+        """Strictly convex (every corner's scaled Jacobian above ``min_quality``), inside the
+        current region, crossing no front edge."""
+        if scaled_jacobian(quad_xy, np.array([[0, 1, 2, 3]]))[0] < self.min_quality:
+            return False
         return quad_is_valid(quad_xy, self._region().buffer(1e-9 * self.L), self._front_edges())
 
     # -- the two action types ---------------------------------------------------------------
@@ -248,6 +255,7 @@ class MeshEnv(gym.Env):
             return self._failed()
         ids, _new = done
         self.c_fail = 0
+        self.streak = 0
         self.quads.append(ids)
         for v in ids:
             self.valence[v] += 1
@@ -256,8 +264,9 @@ class MeshEnv(gym.Env):
         r = R.step_reward(eta_e, self._eta_b(ids), self._speed(q), R.valence_penalty([self.valence[v] for v in ids]))
         terminated = False
         if len(self.front) == 4:
-            last = self._xy(self.front)
-            if self._valid(last):
+            if not self._valid(self._xy(self.front)):
+                self._repair()  # the last four may only need their generated nodes relaxed
+            if self._valid(self._xy(self.front)):
                 self.quads.append(list(self.front))
                 self.front = []
                 r += self.r_finish
@@ -276,6 +285,7 @@ class MeshEnv(gym.Env):
 
     def _failed(self):
         self.c_fail += 1
+        self.streak += 1
         self.total_failures += 1
         node = self.front[self.ref]
         self.strikes[node] = self.strikes.get(node, 0) + 1
@@ -290,7 +300,7 @@ class MeshEnv(gym.Env):
             else:
                 r += self.deadlock_penalty
                 terminated = True
-        if self.total_failures >= self.max_failures * self.fail_threshold:
+        if self.streak >= self.max_failures:  # consecutive failures, repairs notwithstanding
             r += self.deadlock_penalty
             terminated = True
         truncated = not terminated and self.steps >= self.max_steps

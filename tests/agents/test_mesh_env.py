@@ -60,3 +60,20 @@ def test_creation_places_a_valid_quad_and_keeps_the_count():
     front = list(env.front)
     obs, r, term, trunc, info = env.step((1, np.array([-1.0, 0.0], dtype=np.float32)))
     assert env.total_failures == 1 and r == env.invalid_penalty and env.front == front
+
+
+def test_expert_through_mesh_polygon():
+    import pytest
+
+    import dmsh_cad
+    from tests.shapes import circle, square
+
+    m = dmsh_cad.mesh_polygon(square(5), method="expert")
+    assert m.info["blocks"][0]["method"] == "expert"
+    m.validate()
+    assert m.quality()["min"] > 0.9  # a square is rows of squares
+    np.testing.assert_array_equal(m.points[:20, :2], square(5))
+    with pytest.raises(dmsh_cad.MeshingError, match="simply connected"):
+        dmsh_cad.mesh_polygon(circle(20, 2.0), [circle(8, 0.5)], method="expert")
+    # "auto" does not pick the expert yet
+    assert dmsh_cad.mesh_polygon(square(5)).info["blocks"][0]["method"] == "fallback"

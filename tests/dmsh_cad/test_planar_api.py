@@ -46,7 +46,7 @@ def test_options_are_checked():
         dmsh_cad.mesh_polygon(square(2), method="magic")
     with pytest.raises(OptionError):
         dmsh_cad.mesh_polygon(square(2), size=-1.0)
-    # the agents are not shipped yet: asking for one alone says so
+    # the learned agent is not shipped yet: asking for it alone says so
     with pytest.raises(MeshingError, match="not available"):
         dmsh_cad.mesh_polygon(square(2), method="agent")
 
