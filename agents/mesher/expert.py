@@ -53,8 +53,6 @@ def _stitch_ok(env) -> bool:
 
 
 def _create_ok(env, z: np.ndarray) -> bool:
-    n = len(env.front)
-    i = env.ref
     saved = (list(env.front), len(env.points))
     out = env._create(z)
     if out is None:
