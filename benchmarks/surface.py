@@ -21,14 +21,16 @@ Matching the element count: both Gmsh pipelines end by splitting each element in
 full-quad subdivision of ``gmsh-8``; the quasi-structured pipeline of ``gmsh-11`` refines its
 quad-dominant mesh the same way), so a size ``h`` gives about ``4 A / h**2`` quads. Gmsh gets
 ``h = 2 sqrt(A / N)``, with ``A`` the total area of the model's surfaces (``occ.getMass``) and
-``N`` dmsh's quad count, as ``Mesh.MeshSizeMax``, with ``Mesh.MeshSizeFromCurvature = 8``
-(elements per full circle before the split, 16 after it: dmsh's 22.5 degree chord rule). Where
-the quad count is off by more than 10%, Gmsh reruns with ``h sqrt(quads / N)``, then once more
-with a secant step on log(quads) against log(h) (small features and curvature make the count
-fall slower than ``1 / h**2``, and Gmsh's count is not even monotone in ``h`` on some
-surfaces); the table shows the run closest to ``N`` and ``runs`` how many there were.
-Where dmsh failed, Gmsh gets dmsh's default size (1/25 of its own bounding diagonal) as ``h``
-and no correction.
+``N`` dmsh's quad count, as ``Mesh.MeshSizeMax``, ``Mesh.MeshSizeMin = h / 20`` and
+``Mesh.MinimumCirclePoints = 8`` (16 per circle after the split, and a floor of 1/20 of the
+size: dmsh's own curvature rule). ``Mesh.MeshSizeFromCurvature`` stays off: it refines planar
+faces too (nist_ftc07 at ``h = 56``: 545k quads for dmsh's 102k, 124k of them on one 3567 mm2
+plane), so no ``h`` matched the count. Where the quad count is off by more than 10%, Gmsh reruns
+with ``h sqrt(quads / N)``, then once more with a secant step on log(quads) against log(h)
+(small features make the count fall slower than ``1 / h**2``, and it is not even monotone in
+``h`` on some surfaces); the table shows the run closest to ``N`` and ``runs`` how many there
+were. Where dmsh failed, Gmsh gets twice dmsh's default size (1/25 of the bounding diagonal) as
+``h``, and no correction.
 
 Gmsh figures: quads and leftover triangles; ``minSJ meanSJ <0.3%`` from
 ``getElementQualities(quads, "minSJ")``, Gmsh's own figure, which is not the corner formula (it
@@ -70,7 +72,8 @@ GMSH_METHODS = {  # label: (Mesh.Algorithm, full-quad subdivision option)
     "gmsh-11": (11, False),
     "gmsh-8": (8, True),
 }
-CURVATURE_ELEMENTS = 8  # per 2*pi before the 4x split: 16 after it, as dmsh's 22.5 degree rule
+CIRCLE_POINTS = 8  # per full circle before the 4x split: 16 after it, as dmsh's 22.5 degree rule
+MIN_FRACTION = 1 / 20  # Mesh.MeshSizeMin = h / 20: dmsh's floor on its curvature refinement
 COUNT_TOLERANCE = 0.10  # rerun gmsh when its quad count is off by more than this ...
 MAX_CORRECTIONS = 2  # ... at most this many times
 COLUMNS = [
@@ -195,7 +198,7 @@ def gmsh_child(
         res["note"] = f"{len(warnings)} warnings, first: {warnings[0]}" if warnings else ""
         conn.send(res)
     except Exception as exc:  # gmsh raises bare Exceptions with its last error
-        conn.send({"error": one_line(exc)})
+        conn.send({"error": one_line(exc, "" if type(exc) is Exception else type(exc).__name__)})
     finally:
         gmsh.finalize()
         conn.close()
@@ -212,7 +215,9 @@ def set_options(gmsh, algorithm: int, subdivide: bool, h: float) -> None:
     gmsh.option.setNumber("Mesh.Algorithm", algorithm)
     gmsh.option.setNumber("Mesh.RecombineAll", 1)
     gmsh.option.setNumber("Mesh.MeshSizeMax", h)
-    gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", CURVATURE_ELEMENTS)
+    gmsh.option.setNumber("Mesh.MeshSizeMin", h * MIN_FRACTION)
+    gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)  # see the module docstring
+    gmsh.option.setNumber("Mesh.MinimumCirclePoints", CIRCLE_POINTS)
     if subdivide:
         gmsh.option.setNumber("Mesh.RecombinationAlgorithm", 1)
         gmsh.option.setNumber("Mesh.SubdivisionAlgorithm", 1)
@@ -222,10 +227,18 @@ def gmsh_figures(gmsh, surfaces: list[int]) -> dict:
     """Counts, Gmsh's minSJ of the quads, the CAD-normal SJ and the watertight check."""
     tags, quad_nodes = gmsh.model.mesh.getElementsByType(3)
     tri_tags, tri_nodes = gmsh.model.mesh.getElementsByType(2)
-    sj = (
-        np.asarray(gmsh.model.mesh.getElementQualities(tags, "minSJ")) if len(tags) else np.zeros(0)
-    )
-    cad = np.concatenate([cad_jacobian(gmsh, s) for s in surfaces]) if surfaces else np.zeros(0)
+    sj = np.asarray(gmsh.model.mesh.getElementQualities(tags, "minSJ")) if len(tags) else []
+    sj = np.asarray(sj, dtype=float)
+    node_tags, coords, _ = gmsh.model.mesh.getNodes()
+    xyz = np.zeros((int(np.max(node_tags, initial=0)) + 1, 3))
+    xyz[np.asarray(node_tags, dtype=np.int64)] = np.asarray(coords, dtype=float).reshape(-1, 3)
+    cad, skipped = [np.zeros(0)], []
+    for s in surfaces:
+        try:
+            cad.append(cad_jacobian(gmsh, s, xyz))
+        except Exception as exc:  # a surface Gmsh cannot project on: left out, said in the note
+            skipped.append(f"{s} ({one_line(exc, width=40)})")
+    cad = np.concatenate(cad)
     open_edges = edges_not_twice(
         np.asarray(quad_nodes, dtype=np.int64).reshape(-1, 4),
         np.asarray(tri_nodes, dtype=np.int64).reshape(-1, 3),
@@ -233,6 +246,7 @@ def gmsh_figures(gmsh, surfaces: list[int]) -> dict:
     flat = int(np.sum(cad <= 0))
     why = [f"{open_edges} edges not in two elements"] if open_edges else []
     why += [f"{flat} quads with cadSJ <= 0"] if flat else []
+    why += [f"cadSJ left out on surface {', '.join(skipped)}"] if skipped else []
     return dict(
         why="; ".join(why),
         quads=len(tags),
@@ -243,31 +257,31 @@ def gmsh_figures(gmsh, surfaces: list[int]) -> dict:
         cad_min=float(cad.min()) if len(cad) else np.nan,
         cad_mean=float(cad.mean()) if len(cad) else np.nan,
         cad_below=100 * float(np.mean(cad < 0.3)) if len(cad) else np.nan,
-        watertight="no" if why or not len(tags) else "yes",
+        watertight="no" if open_edges or flat or not len(tags) else "yes",
     )
 
 
-def cad_jacobian(gmsh, surface: int) -> np.ndarray:
-    """Corner scaled Jacobian of one surface's quads along the CAD normal at each corner."""
+def cad_jacobian(gmsh, surface: int, xyz: np.ndarray) -> np.ndarray:
+    """Corner scaled Jacobian of one surface's quads along the CAD normal at each corner.
+
+    ``xyz`` holds every node by tag: a quad of a surface may use a node that Gmsh classified
+    on another entity (seen with ``gmsh-11``), so the surface's own node list is not enough.
+    """
     types, _, conn = gmsh.model.mesh.getElements(2, surface)
     quads = next((c for ty, c in zip(types, conn) if ty == 3), None)
     if quads is None or not len(quads):
         return np.zeros(0)
-    quads = np.asarray(quads, dtype=np.int64).reshape(-1, 4)
-    ids, inv = np.unique(quads, return_inverse=True)
-    tags, coords, _ = gmsh.model.mesh.getNodes(2, surface, includeBoundary=True)
-    where = dict(zip(np.asarray(tags, dtype=np.int64).tolist(), range(len(tags))))
-    xyz = np.asarray(coords, dtype=float).reshape(-1, 3)[[where[int(i)] for i in ids]]
-    nrm = surface_normals(gmsh, surface, xyz)
+    ids, inv = np.unique(np.asarray(quads, dtype=np.int64), return_inverse=True)
+    local = inv.reshape(-1, 4)
+    pts = xyz[ids]
+    per_corner = surface_normals(gmsh, surface, pts)[local]
     # no normal at an apex or a pole: the normal at the quad's centre stands in
-    centre = xyz[inv.reshape(-1, 4)].mean(axis=1)
-    per_corner = nrm[inv.reshape(-1, 4)]
     bad = ~np.isfinite(per_corner).all(axis=2) | (np.linalg.norm(per_corner, axis=2) < 0.5)
     if bad.any():
         rows = np.flatnonzero(bad.any(axis=1))
-        fix = surface_normals(gmsh, surface, centre[rows])
+        fix = surface_normals(gmsh, surface, pts[local[rows]].mean(axis=1))
         per_corner[rows] = np.where(bad[rows][..., None], fix[:, None, :], per_corner[rows])
-    sj = scaled_jacobian_3d(xyz, inv.reshape(-1, 4), per_corner)
+    sj = scaled_jacobian_3d(pts, local, per_corner)
     return -sj if np.median(sj) < 0 else sj  # gmsh may wind a surface against its CAD normal
 
 
@@ -367,11 +381,11 @@ def next_length(tried: list[tuple[float, int]], target: int) -> float:
 
 
 def default_length(path: Path) -> float | None:
-    """dmsh's default size (1/25 of the bounding diagonal, read by Gmsh) where dmsh failed."""
+    """``h`` giving dmsh's default size (1/25 of the bounding diagonal) after the split."""
     ctx = mp.get_context("spawn")
     with ctx.Pool(1) as pool:
         try:
-            return pool.apply_async(_bbox_diagonal, (str(path),)).get(60) / 25.0
+            return pool.apply_async(_bbox_diagonal, (str(path),)).get(60) * 2.0 / 25.0
         except Exception:
             return None
 
@@ -396,7 +410,7 @@ def one_line(exc: BaseException, prefix: str = "", width: int = 90) -> str:
 
 
 HEAD = (
-    f"{'model':28s} {'faces':>5s} {'method':8s} {'done':>7s} {'quads':>6s} {'tris':>5s} "
+    f"{'model':31s} {'faces':>5s} {'method':8s} {'done':>7s} {'quads':>6s} {'tris':>5s} "
     f"{'minSJ':>6s} {'meanSJ':>6s} {'<0.3%':>6s} {'cadMin':>6s} {'cadMn':>6s} {'c<0.3%':>6s} "
     f"{'wt':>3s} {'sec':>7s} {'dmsh/t':>6s} {'runs':>4s}  note"
 )
@@ -410,7 +424,7 @@ def fmt(x, spec: str, width: int) -> str:
 
 def format_row(r: dict) -> str:
     cells = [
-        f"{r['model'][:28]:28s}",
+        f"{r['model'][:31]:31s}",
         fmt(r.get("faces"), "d", 5),
         f"{r['method']:8s}",
         f"{r['done']:>7s}",
