@@ -30,14 +30,13 @@ def mesh_region_expert(points: np.ndarray, loops: Sequence[np.ndarray]) -> tuple
     from agents.envs.mesh_env import MeshEnv
     from agents.geometry.quality import scaled_jacobian
     from agents.geometry.smoothing import smooth
-    from agents.mesher.expert import run_expert
+    from agents.mesher.expert import solve
 
     if len(loops) != 1:
         raise MeshingError("the expert meshes simply connected regions (holes need the hole agent)")
     loop = np.asarray(loops[0])
     env = MeshEnv()
-    env.reset(seed=0, options={"loops": [points[loop]]})
-    finished, steps, _ = run_expert(env)
+    finished, steps, _ = solve(env, {"loops": [points[loop]]})
     if not finished:
         raise MeshingError(f"the expert did not finish ({steps} steps, {len(env.front)} front nodes left)")
     P, Q = env.mesh()
