@@ -67,6 +67,9 @@ def _cmd_mesh(args) -> int:
         fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent or ".")
         with os.fdopen(fd, "w") as fh:
             json.dump(rep, fh, indent=2, default=float)
+        from .io import _default_mode
+
+        os.chmod(tmp, _default_mode())
         os.replace(tmp, target)
     return 0
 

@@ -51,6 +51,13 @@ def _to_meshio(mesh: QuadMesh):
     )
 
 
+def _default_mode() -> int:
+    """0666 less the process umask, as open() would give a new file."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def write(mesh: QuadMesh, path: str | PathLike, **kwargs: Any) -> None:
     """Write ``mesh`` to ``path``; the suffix picks the format (see :data:`SUFFIXES`).
 
@@ -101,6 +108,7 @@ def write(mesh: QuadMesh, path: str | PathLike, **kwargs: Any) -> None:
     os.close(fd)
     try:
         m.write(tmp, **kwargs)
+        os.chmod(tmp, _default_mode())  # mkstemp makes 0600; give the file the usual mode
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -175,3 +175,13 @@ def test_cli_mesh_and_errors(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text("{nope")
     assert run("mesh", str(bad)).returncode == 2
+
+
+def test_written_files_get_the_usual_mode(tmp_path):
+    import os
+
+    m = dmsh_cad.mesh_polygon(square(2))
+    m.write(tmp_path / "m.vtu")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (tmp_path / "m.vtu").stat().st_mode & 0o777 == 0o666 & ~mask
