@@ -30,7 +30,7 @@ from agents.geometry.predicates import quad_is_valid
 from agents.geometry.quality import scaled_jacobian
 
 from . import reward as R
-from .state import STATE_DIM, local_frame, observe
+from .state import STATE_DIM, observe, wedge
 
 __all__ = ["MeshEnv"]
 
@@ -173,15 +173,7 @@ class MeshEnv(gym.Env):
         i = self.ref
         f = self._xy(self.front)
         v0 = f[i]
-        frame = local_frame(f, i, self._region())
-        dL = frame @ (f[(i - 1) % n] - v0)
-        dR = frame @ (f[(i + 1) % n] - v0)
-        aL = np.arctan2(dL[1], dL[0])
-        aR = np.arctan2(dR[1], dR[0])
-        if aL < 0:
-            aL += 2 * np.pi
-        if aR > 0:
-            aR -= 2 * np.pi
+        frame, aR, aL = wedge(f, i, self._region())
         r = (float(z[0]) + 1.0) / 2.0 * self.alpha * self.L
         ang = aR + (aL - aR) * (float(z[1]) + 1.0) / 2.0
         p = v0 + frame.T @ np.array([r * np.cos(ang), r * np.sin(ang)])

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-__all__ = ["N_NEIGH", "N_FAN", "BETA", "STATE_DIM", "local_frame", "observe"]
+__all__ = ["N_NEIGH", "N_FAN", "BETA", "STATE_DIM", "local_frame", "wedge", "observe"]
 
 N_NEIGH = 3
 N_FAN = 3
@@ -39,6 +39,24 @@ def local_frame(front: np.ndarray, i: int, region: shapely.Polygon, eps: float |
     if not region.contains(shapely.Point(v0 + eps * b)):
         b = -b
     return np.array([b, [-b[1], b[0]]])
+
+
+def wedge(front: np.ndarray, i: int, region: shapely.Polygon) -> tuple[np.ndarray, float, float]:
+    """The local frame at vertex i and the wedge between its neighbours in that frame:
+    ``(frame, aR, aL)`` with ``aR <= 0 <= aL`` the angles of v_R1 and v_L1 (radians), so the
+    wedge swept from aR to aL contains the bisector (angle 0)."""
+    n = len(front)
+    v0 = front[i]
+    frame = local_frame(front, i, region)
+    dL = frame @ (front[(i - 1) % n] - v0)
+    dR = frame @ (front[(i + 1) % n] - v0)
+    aL = float(np.arctan2(dL[1], dL[0]))
+    aR = float(np.arctan2(dR[1], dR[0]))
+    if aL < 0:
+        aL += 2 * np.pi
+    if aR > 0:
+        aR -= 2 * np.pi
+    return frame, aR, aL
 
 
 def _polar(frame: np.ndarray, v0: np.ndarray, p: np.ndarray, l_scale: float) -> tuple[float, float]:
@@ -77,22 +95,13 @@ def observe(
     region = shapely.Polygon(front) if region is None else region
     l_scale = BETA * l_target
     v0 = front[i]
-    frame = local_frame(front, i, region)
+    frame, aR, aL = wedge(front, i, region)
     out = []
     for k in range(1, N_NEIGH + 1):
         out.extend(_polar(frame, v0, front[(i - k) % n], l_scale))
     for k in range(1, N_NEIGH + 1):
         out.extend(_polar(frame, v0, front[(i + k) % n], l_scale))
     # fan rays: evenly inside the wedge from v_R1's direction to v_L1's, through the interior
-    dL = frame @ (front[(i - 1) % n] - v0)
-    dR = frame @ (front[(i + 1) % n] - v0)
-    aL = np.arctan2(dL[1], dL[0])
-    aR = np.arctan2(dR[1], dR[0])
-    # the wedge contains the x axis (angle 0): aR <= 0 <= aL after unwrapping
-    if aL < 0:
-        aL += 2 * np.pi
-    if aR > 0:
-        aR -= 2 * np.pi
     skip = {(i - 1) % n, i}  # the two edges at v0
     for k in range(1, N_FAN + 1):
         ang = aR + (aL - aR) * k / (N_FAN + 1)

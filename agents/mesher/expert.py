@@ -20,20 +20,11 @@ STITCH_BELOW = np.deg2rad(110.0)
 
 def _to_action(env, p: np.ndarray) -> np.ndarray:
     """Creation parameters ``z`` that place the new node at p (clipped to the action box)."""
-    from agents.envs.state import local_frame
+    from agents.envs.state import wedge
 
     f = env._xy(env.front)
-    n = len(f)
-    i = env.ref
-    v0 = f[i]
-    frame = local_frame(f, i, env._region())
-    dL = frame @ (f[(i - 1) % n] - v0)
-    dR = frame @ (f[(i + 1) % n] - v0)
-    aL, aR = np.arctan2(dL[1], dL[0]), np.arctan2(dR[1], dR[0])
-    if aL < 0:
-        aL += 2 * np.pi
-    if aR > 0:
-        aR -= 2 * np.pi
+    v0 = f[env.ref]
+    frame, aR, aL = wedge(f, env.ref, env._region())
     d = frame @ (p - v0)
     r, ang = np.hypot(*d), np.arctan2(d[1], d[0])
     z0 = 2.0 * r / (env.alpha * env.L) - 1.0
