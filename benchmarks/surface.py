@@ -33,9 +33,9 @@ were. Where dmsh failed, Gmsh gets twice dmsh's default size (1/25 of the boundi
 ``h``, and no correction.
 
 Gmsh figures: quads and leftover triangles; ``minSJ meanSJ <0.3%`` from
-``getElementQualities(quads, "minSJ")``, Gmsh's own figure, which is not the corner formula (it
-bounds the Jacobian over the whole element, with the element's own normal, so an element
-flipped against the surface does not show); ``cadMin cadMn c<0.3%`` are the corner scaled
+``getElementQualities(quads, "minSJ")``, Gmsh's own figure, which is not the corner formula
+(it differs on flat quads, goes far below -1 on bad ones, and, taking its normal from the
+element, rates a quad flipped against its face as a good one); ``cadMin cadMn c<0.3%`` are the corner scaled
 Jacobian along the CAD normal at each corner (``getParametrization`` + ``getNormal``, each
 surface's sign taken from its majority), the definition of dmsh's figures, which fill both
 groups on dmsh's rows. Watertight for Gmsh means what ``validate(closed=True)`` checks that
