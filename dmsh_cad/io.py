@@ -160,16 +160,10 @@ def read_domain(path: str | PathLike) -> tuple[np.ndarray, list[np.ndarray]]:
     except (OSError, ValueError) as exc:
         raise GeometryError(f"cannot read {path.name} as a JSON domain: {exc}") from exc
 
+    from .planar import _as_loop  # one parser for loops, closing repeat dropped
+
     def loop(obj) -> np.ndarray:
-        try:
-            a = np.asarray(obj, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise GeometryError(f"{path.name}: a loop must be a list of [x, y] points") from None
-        if a.ndim != 2 or a.shape[1] != 2:
-            raise GeometryError(f"{path.name}: a loop must be a list of [x, y] points")
-        if len(a) > 1 and np.array_equal(a[0], a[-1]):
-            a = a[:-1]
-        return a
+        return _as_loop(obj, path.name)
 
     if isinstance(data, dict):
         if "outer" not in data:

@@ -353,6 +353,17 @@ def _wrap(fn):
         raise GeometryError(str(exc)) from exc
 
 
+def _load_and_mesh(load, size, method, workers, progress) -> QuadMesh:
+    """Load a shape (``load()`` -> TopoDS_Shape), extract it and mesh it; the load time goes
+    into ``info["timings"]``."""
+    t = time.perf_counter()
+    model = _wrap(lambda: ob.extract_model(load()))
+    t_load = time.perf_counter() - t
+    mesh = _run_with_progress(model, size, method, workers, progress)
+    mesh.info["timings"] = {"load": t_load, **mesh.info["timings"]}
+    return mesh
+
+
 def _run_with_progress(model, size, method, workers, progress) -> QuadMesh:
     if progress is True:
         from tqdm import tqdm
@@ -379,12 +390,7 @@ def mesh_shape(
 
     ``progress=True`` shows a tqdm bar; a callable is called as ``progress(done, total)``.
     """
-    t = time.perf_counter()
-    model = _wrap(lambda: ob.extract_model(ob.load_shape(obj)))
-    t_load = time.perf_counter() - t
-    mesh = _run_with_progress(model, size, method, workers, progress)
-    mesh.info["timings"] = {"load": t_load, **mesh.info["timings"]}
-    return mesh
+    return _load_and_mesh(lambda: ob.load_shape(obj), size, method, workers, progress)
 
 
 def mesh_step(
@@ -400,9 +406,4 @@ def mesh_step(
     Returns a :class:`QuadMesh` with ``face_ids`` (the CAD face of each quad, in
     ``TopExp.MapShapes`` order) and ``info`` (per face: method and time; per stage timings).
     """
-    t = time.perf_counter()
-    model = _wrap(lambda: ob.extract_model(ob.load_step(path)))
-    t_load = time.perf_counter() - t
-    mesh = _run_with_progress(model, size, method, workers, progress)
-    mesh.info["timings"] = {"load": t_load, **mesh.info["timings"]}
-    return mesh
+    return _load_and_mesh(lambda: ob.load_step(path), size, method, workers, progress)
