@@ -1,8 +1,11 @@
 """The planar pipeline: ``mesh_polygon`` and the registry of region meshers.
 
 A region mesher takes boundary nodes and loops (outer counter-clockwise, holes clockwise, even
-node total) and returns ``(points, quads)`` with the boundary nodes first and unchanged. Until
-the agents land (issues 4 and 5) the registry holds the fallback only, and ``"auto"`` means it.
+node total) and returns ``(points, quads)`` with the boundary nodes first and unchanged.
+``"agent"`` is the trained P-SAC mesher (``agents/weights/mesher.pt``) on simply connected
+regions, ``"expert"`` the rule-based advancing front, ``"fallback"`` the always-last
+partition-and-template mesher. ``"auto"`` tries :data:`AUTO_ORDER` per block and keeps the first
+result whose minimum scaled Jacobian reaches :data:`AUTO_ACCEPT` (else the best one found).
 """
 
 from __future__ import annotations
@@ -28,8 +31,6 @@ RegionMesher = Callable[[np.ndarray, Sequence[np.ndarray]], tuple[np.ndarray, np
 def mesh_region_expert(points: np.ndarray, loops: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """The rule-based expert playing the meshing environment on one simply connected region."""
     from agents.envs.mesh_env import MeshEnv
-    from agents.geometry.quality import scaled_jacobian
-    from agents.geometry.smoothing import smooth
     from agents.mesher.expert import solve
 
     if len(loops) != 1:
@@ -40,6 +41,13 @@ def mesh_region_expert(points: np.ndarray, loops: Sequence[np.ndarray]) -> tuple
     if not finished:
         raise MeshingError(f"the expert did not finish ({steps} steps, {len(env.front)} front nodes left)")
     P, Q = env.mesh()
+    return _smooth_env_mesh(points, loop, P, Q, "expert")
+
+
+def _smooth_env_mesh(points, loop, P, Q, name):
+    from agents.geometry.quality import scaled_jacobian
+    from agents.geometry.smoothing import smooth
+
     n = len(loop)
     # env node k < n is loop[k]; the rest are new
     ids = np.concatenate([loop, np.arange(len(points), len(points) + len(P) - n)])
@@ -49,15 +57,75 @@ def mesh_region_expert(points: np.ndarray, loops: Sequence[np.ndarray]) -> tuple
     fixed[: len(points)] = True
     out = smooth(out, quads, fixed)
     if scaled_jacobian(out, quads).min() <= 0:
-        raise MeshingError("the expert's mesh has inverted quads after smoothing")
+        raise MeshingError(f"the {name}'s mesh has inverted quads after smoothing")
     return out, quads
 
 
+def mesh_region_agent(points: np.ndarray, loops: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The shipped P-SAC meshing agent on one simply connected region (deterministic first, then
+    two sampled retries), followed by the same smoothing as the expert's."""
+    from agents.mesher.policy import default_policy, mesh_loops
+
+    if len(loops) != 1:
+        raise MeshingError("the agent meshes simply connected regions (holes need the hole agent)")
+    policy = default_policy()
+    if policy is None:
+        raise MeshingError("no trained mesher weights are shipped (agents/weights/mesher.pt)")
+    loop = np.asarray(loops[0])
+    ((P, Q, res),) = mesh_loops([points[loop]], policy)
+    if not res["finished"]:
+        raise MeshingError(f"the agent did not finish ({res['steps']} steps, {res['attempts']} attempts)")
+    return _smooth_env_mesh(points, loop, P, Q, "agent")
+
+
 #: method name -> region mesher
-METHODS: dict[str, RegionMesher] = {"expert": mesh_region_expert, "fallback": mesh_region}
-#: what "auto" tries, in order. The expert is left out for now: where both finish on the shared
-#: domains its quality is below the fallback's (see the meshing-environment issue's note).
+METHODS: dict[str, RegionMesher] = {
+    "agent": mesh_region_agent,
+    "expert": mesh_region_expert,
+    "fallback": mesh_region,
+}
+#: what "auto" tries, in order. The expert is left out: it is slower than the agent and, where
+#: both finish on the shared domains, its quality is below the fallback's.
 AUTO_ORDER: tuple[str, ...] = ("agent", "fallback")
+#: "auto" keeps a block's result when its minimum scaled Jacobian reaches this; otherwise it
+#: tries the next method and keeps the best minimum
+AUTO_ACCEPT = 0.3
+
+
+def run_methods(points, loops, order: Sequence[str]):
+    """Mesh one block with the first method of ``order`` that succeeds well enough.
+
+    With one method, its result or its MeshingError. With several ("auto"), a result whose
+    minimum scaled Jacobian is below :data:`AUTO_ACCEPT` is kept aside while the next method
+    runs, and the best minimum wins. Returns ``(xy, quads, block_info)``."""
+    from agents.geometry.quality import scaled_jacobian
+
+    errors, best = [], None
+    for name in order:
+        t = time.perf_counter()
+        try:
+            xy, quads = _run(name, points, loops)
+        except MeshingError as exc:
+            errors.append(f"{name}: {exc}")
+            continue
+        q = float(scaled_jacobian(xy, quads).min()) if len(quads) else 0.0
+        block = {
+            "method": name,
+            "steps": int(len(quads)),
+            "seconds": time.perf_counter() - t,
+            "boundary_nodes": int(len(points)),
+            "min_quality": q,
+        }
+        if errors:
+            block["tried"] = list(errors)
+        if best is None or q > best[2]["min_quality"]:
+            best = (xy, quads, block)
+        if q >= AUTO_ACCEPT or len(order) == 1:
+            break
+        errors.append(f"{name}: minimum quality {q:.3f} below {AUTO_ACCEPT}")
+    if best is None:
+        raise MeshingError("; ".join(errors))
+    return best
 
 
 def _as_loop(obj, name: str) -> np.ndarray:
@@ -175,20 +243,6 @@ def mesh_polygon(
     t0 = time.perf_counter()
     points, loops = prepare_region(outer, holes, size)
     order = [m for m in AUTO_ORDER if m in METHODS] if method == "auto" else [method]
-    errors = []
-    for name in order:
-        t = time.perf_counter()
-        try:
-            xy, quads = _run(name, points, loops)
-        except MeshingError as exc:
-            errors.append(f"{name}: {exc}")
-            continue
-        block = {
-            "method": name,
-            "steps": int(len(quads)),
-            "seconds": time.perf_counter() - t,
-            "boundary_nodes": int(len(points)),
-        }
-        info = {"blocks": [block], "seconds": time.perf_counter() - t0, "seed": seed}
-        return QuadMesh(xy, quads, info=info)
-    raise MeshingError("; ".join(errors))
+    xy, quads, block = run_methods(points, loops, order)
+    info = {"blocks": [block], "seconds": time.perf_counter() - t0, "seed": seed}
+    return QuadMesh(xy, quads, info=info)

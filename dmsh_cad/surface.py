@@ -22,7 +22,7 @@ from agents.geometry.loops import loop_defects, signed_area
 from .errors import GeometryError, MeshingError, OptionError
 from .mesh import QuadMesh
 from .parity import fix_parity
-from .planar import AUTO_ORDER, METHODS, Method
+from .planar import AUTO_ORDER, METHODS, Method, run_methods
 from .sizing import default_size, edge_segments
 
 __all__ = ["mesh_step", "mesh_shape", "mesh_model"]
@@ -31,15 +31,11 @@ __all__ = ["mesh_step", "mesh_shape", "mesh_model"]
 def _mesh_face_2d(job: tuple) -> tuple:
     """Worker: mesh one face's scaled UV region. Runs in a subprocess; pure numpy."""
     face, points, loops, order = job
-    errors = []
-    for name in order:
-        t = time.perf_counter()
-        try:
-            xy, quads = METHODS[name](points, loops)
-            return face, xy, quads, {"method": name, "steps": int(len(quads)), "seconds": time.perf_counter() - t}
-        except MeshingError as exc:
-            errors.append(f"{name}: {exc}")
-    return face, None, None, {"error": "; ".join(errors)}
+    try:
+        xy, quads, block = run_methods(points, loops, order)
+    except MeshingError as exc:
+        return face, None, None, {"error": str(exc)}
+    return face, xy, quads, block
 
 
 def _metric_frame(model: ob.BRepModel, face: int, uv: np.ndarray) -> np.ndarray:

@@ -1,0 +1,149 @@
+"""Fast inference for the trained meshing agent, and a batched episode runner.
+
+The shipped file ``agents/weights/mesher.pt`` holds the P-SAC config and the actor's weights.
+:class:`MesherPolicy` copies them into numpy and evaluates the deterministic action (argmax over
+the masked type logits, tanh of the mean parameters) with a few matrix products -- about ten
+microseconds per call, no autograd, and one call serves a whole batch of observations.
+:func:`run_batch` plays many environments at once: one forward pass per step of every episode
+still running.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["WEIGHTS", "MesherPolicy", "run_batch", "default_policy", "model_card", "mesh_loops"]
+
+WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "mesher.pt"
+
+
+class MesherPolicy:
+    """The deterministic actor in numpy."""
+
+    def __init__(self, layers, logits, heads, param_dims):
+        self.layers = layers  # [(W, b)], ReLU after each
+        self.logits = logits  # (W, b)
+        self.heads = heads  # {type: (W, b)} -> mean, log_std
+        self.param_dims = tuple(param_dims)
+
+    @classmethod
+    def from_actor_state(cls, config: dict, state: dict) -> MesherPolicy:
+        def wb(prefix):
+            return (state[prefix + ".weight"].detach().cpu().numpy().astype(np.float64).T,
+                    state[prefix + ".bias"].detach().cpu().numpy().astype(np.float64))
+
+        n_hidden = len(config["actor_hidden"])
+        layers = [wb(f"trunk.{2 * i}") for i in range(n_hidden)]
+        heads = {k: wb(f"heads.{k}") for k, d in enumerate(config["param_dims"]) if d > 0}
+        return cls(layers, wb("logits"), heads, config["param_dims"])
+
+    @classmethod
+    def load(cls, path: str | Path = WEIGHTS) -> MesherPolicy:
+        import torch
+
+        sd = torch.load(Path(path), map_location="cpu", weights_only=True)
+        return cls.from_actor_state(sd["config"], sd["actor"])
+
+    def act(self, obs: np.ndarray, mask: np.ndarray, rng: np.random.Generator | None = None):
+        """``(types (B,), params (B, 2))`` for ``obs (B, 19)`` and ``mask (B, K)``:
+        deterministic (argmax type, mean parameters), or sampled from the policy with ``rng``."""
+        x = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+        for w, b in self.layers:
+            x = np.maximum(x @ w + b, 0.0)
+        logits = x @ self.logits[0] + self.logits[1]
+        m = np.atleast_2d(np.asarray(mask, dtype=bool))
+        m = m | ~m.any(axis=1, keepdims=True)
+        logits = np.where(m, logits, -np.inf)
+        if rng is None:
+            k = logits.argmax(axis=1)
+        else:  # Gumbel-max sampling of the masked categorical
+            k = (logits + rng.gumbel(size=logits.shape)).argmax(axis=1)
+        z = np.zeros((len(x), max(self.param_dims)))
+        for t, (w, b) in self.heads.items():
+            d = self.param_dims[t]
+            out = x @ w + b
+            u = out[:, :d]
+            if rng is not None:
+                log_std = np.clip(out[:, d : 2 * d], -5.0, 2.0)
+                u = u + np.exp(log_std) * rng.standard_normal(u.shape)
+            sel = k == t
+            z[sel, :d] = np.tanh(u)[sel]
+        return k, z
+
+
+_DEFAULT: MesherPolicy | None = None
+
+
+def default_policy() -> MesherPolicy | None:
+    """The shipped policy (loaded once per process), or None when no weights are shipped."""
+    global _DEFAULT
+    if _DEFAULT is None and WEIGHTS.exists():
+        _DEFAULT = MesherPolicy.load(WEIGHTS)
+    return _DEFAULT
+
+
+def model_card() -> dict | None:
+    card = WEIGHTS.with_suffix(".json")
+    return json.loads(card.read_text()) if card.exists() else None
+
+
+def run_batch(envs, policy, max_steps: int | None = None, rng=None) -> list[dict]:
+    """Play every (already reset) environment to its end with one forward pass per step of all
+    the episodes still running; returns per env ``{"finished", "steps", "return"}``.
+    ``rng`` samples the actions (None: deterministic)."""
+    obs = [env._obs() for env in envs]
+    masks = [env._info()["mask"] for env in envs]
+    active = list(range(len(envs)))
+    out = [{"finished": False, "steps": 0, "return": 0.0} for _ in envs]
+    while active:
+        k, z = policy.act(np.stack([obs[i] for i in active]), np.stack([masks[i] for i in active]), rng)
+        still = []
+        for j, i in enumerate(active):
+            o, r, term, trunc, info = envs[i].step((int(k[j]), z[j].astype(np.float32)))
+            res = out[i]
+            res["steps"] += 1
+            res["return"] += r
+            obs[i], masks[i] = o, info["mask"]
+            if term or trunc or (max_steps and res["steps"] >= max_steps):
+                res["finished"] = bool(info.get("finished"))
+            else:
+                still.append(i)
+        active = still
+    return out
+
+
+def mesh_loops(loops_xy, policy: MesherPolicy, *, retries: int = 2, seed: int = 0, max_steps: int | None = None):
+    """Mesh several simply connected loops (each counter-clockwise, even) at once.
+
+    The deterministic policy plays every loop in one batch; loops it does not finish are replayed
+    up to ``retries`` times with actions sampled from the policy (seeded by ``seed``), again in one
+    batch. Returns per loop ``(points, quads, result)`` with ``result["finished"]`` and the
+    attempts used; points/quads are the environment's (boundary nodes first, unchanged).
+    """
+    from agents.envs.mesh_env import MeshEnv
+
+    rng = np.random.default_rng(seed)
+    results: list = [None] * len(loops_xy)
+    todo = list(range(len(loops_xy)))
+    for attempt in range(retries + 1):
+        envs = []
+        for i in todo:
+            n = len(loops_xy[i])
+            env = MeshEnv(max_steps=max_steps or max(2000, 6 * n))
+            env.reset(seed=seed, options={"loops": [np.asarray(loops_xy[i], dtype=float)]})
+            envs.append(env)
+        res = run_batch(envs, policy, rng=None if attempt == 0 else rng)
+        left = []
+        for i, env, r in zip(todo, envs, res):
+            r["attempts"] = attempt + 1
+            P, Q = env.mesh()
+            results[i] = (P, Q, r)
+            if not r["finished"]:
+                left.append(i)
+        todo = left
+        if not todo:
+            break
+    return results
