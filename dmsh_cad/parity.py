@@ -43,8 +43,11 @@ def face_node_counts(model: BRepModel, n: np.ndarray) -> np.ndarray:
     return out
 
 
-def fix_parity(model: BRepModel, n: np.ndarray) -> np.ndarray:
+def fix_parity(model: BRepModel, n: np.ndarray, frozen=()) -> np.ndarray:
     """Return segment counts ``>= n`` with every face total even, adding as few as it can.
+
+    Edges in ``frozen`` are changed only when no other path exists (their weight is 1000 times
+    higher): :func:`dmsh_cad.sizing.match_strip_sides` freezes the sides it matched.
 
     Raises:
         GeometryError: an odd face with no path to another odd face or to an open boundary
@@ -52,6 +55,7 @@ def fix_parity(model: BRepModel, n: np.ndarray) -> np.ndarray:
             broken topology).
     """
     n = np.array(n, dtype=np.int64)
+    frozen = set(int(e) for e in frozen)
     F = len(model.faces)
     OUT = F  # the outside node
     adj: dict[int, list[tuple[int, int]]] = {k: [] for k in range(F + 1)}
@@ -85,7 +89,7 @@ def fix_parity(model: BRepModel, n: np.ndarray) -> np.ndarray:
                 continue
             for k2, ei in adj[k]:
                 # one more segment on a coarse edge refines it more: weight 1/n
-                nd = d + 1.0 / n[ei]
+                nd = d + (1000.0 if ei in frozen else 1.0) / n[ei]
                 if nd < dist.get(k2, np.inf):
                     dist[k2] = nd
                     prev[k2] = (k, ei)

@@ -109,3 +109,75 @@ def edge_segments(
         hm = np.maximum(0.5 * (hs[e][1:] + hs[e][:-1]), min_size)
         out[e] = max(1, int(np.ceil((seg / hm).sum() - 1e-6)))
     return out
+
+
+def match_strip_sides(model: BRepModel, n: np.ndarray, *, width_factor: float = 2.0):
+    """Matched node counts *and spacing* on the two long sides of thin strip faces (thread
+    flanks, fillet bands), which a mapped grid one or two elements wide needs.
+
+    A face is a strip when it has one wire and, once its short edges (shorter than three times
+    its mean width ``w = area / (perimeter / 2)``) are taken out, its edges form exactly two
+    chains, the long sides, and ``w`` is below ``width_factor`` mean segment lengths. Both sides
+    get the larger of their two counts, split over each side's edges in proportion to their
+    lengths, so that node i of one side faces node i of the other. That can change face parities
+    elsewhere: returns ``(counts, frozen edges)``, and the caller fixes parity again with the
+    matched sides frozen (:func:`dmsh_cad.parity.fix_parity`). Repeated until no strip changes.
+    """
+    n = np.array(n, dtype=np.int64)
+    frozen: set[int] = set()
+    for _ in range(10):
+        changed = False
+        for f in model.faces:
+            if len(f.wires) != 1:
+                continue
+            wire = [ei for ei, _ in f.wires[0] if not model.edges[ei].degenerate]
+            if len(wire) < 4 or any(model.edges[ei].seam for ei in wire):
+                continue
+            lengths = np.array([model.edges[ei].length for ei in wire])
+            perim = lengths.sum()
+            width = f.area / (0.5 * perim) if perim > 0 else 0.0
+            if width <= 0:
+                continue
+            long = lengths > 3.0 * width
+            if long.all() or not long.any():
+                continue
+            # rotate so the wire starts at a short edge, then split the long runs into chains
+            k0 = int(np.flatnonzero(~long)[0])
+            chains, cur = [], []
+            for k in [(k0 + j) % len(wire) for j in range(len(wire))]:
+                if long[k]:
+                    cur.append(k)
+                elif cur:
+                    chains.append(cur)
+                    cur = []
+            if cur:
+                chains.append(cur)
+            if len(chains) != 2:
+                continue
+            seg = perim / max(int(sum(n[e] for e in wire)), 1)
+            if width > width_factor * seg:
+                continue
+            S = max(int(sum(n[wire[k]] for k in c)) for c in chains)
+            for c in chains:
+                want = _split_count(S, lengths[c])
+                for k, m in zip(c, want):
+                    if n[wire[k]] != m:
+                        n[wire[k]] = m
+                        changed = True
+                    frozen.add(int(wire[k]))
+        if not changed:
+            break
+    return n, frozen
+
+
+def _split_count(total: int, lengths: np.ndarray) -> list[int]:
+    """``total`` split over edges in proportion to their lengths, each at least 1 (largest
+    remainders get the rounding)."""
+    x = total * lengths / lengths.sum()
+    m = np.maximum(np.floor(x).astype(np.int64), 1)
+    while m.sum() < total:
+        m[int(np.argmax(x - m))] += 1
+    while m.sum() > total:
+        k = int(np.argmax(np.where(m > 1, m - x, -np.inf)))
+        m[k] -= 1
+    return [int(v) for v in m]

@@ -23,7 +23,7 @@ from .errors import GeometryError, MeshingError, OptionError
 from .mesh import QuadMesh
 from .parity import fix_parity
 from .planar import AUTO_ORDER, METHODS, Method, run_methods
-from .sizing import default_size, edge_segments
+from .sizing import default_size, edge_segments, match_strip_sides
 
 __all__ = ["mesh_step", "mesh_shape", "mesh_model"]
 
@@ -81,6 +81,9 @@ def mesh_model(
     if not (np.isfinite(size) and size > 0):
         raise OptionError(f"size must be a positive number, got {size!r}")
     n = fix_parity(model, edge_segments(model, size) if counts is None else np.asarray(counts))
+    n, matched = match_strip_sides(model, n)
+    if matched:
+        n = fix_parity(model, n, frozen=matched)
     timings["sizing+parity"] = time.perf_counter() - t0
 
     # every edge sampled once: vertex nodes, then each edge's interior nodes

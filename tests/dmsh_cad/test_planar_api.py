@@ -46,9 +46,18 @@ def test_options_are_checked():
         dmsh_cad.mesh_polygon(square(2), method="magic")
     with pytest.raises(OptionError):
         dmsh_cad.mesh_polygon(square(2), size=-1.0)
-    # the learned agent is not shipped yet: asking for it alone says so
-    with pytest.raises(MeshingError, match="not available"):
-        dmsh_cad.mesh_polygon(square(2), method="agent")
+    # the agent meshes simply connected regions only; asked alone for a hole, it says so
+    with pytest.raises(MeshingError, match="simply connected"):
+        dmsh_cad.mesh_polygon(circle(24, 2), [circle(8, 0.5)], method="agent")
+
+
+def test_the_shipped_agent_meshes_a_square_alone_and_auto_reports_it():
+    m = dmsh_cad.mesh_polygon(square(6), method="agent")
+    assert m.info["blocks"][0]["method"] == "agent"
+    assert m.quality()["min"] > 0.5 and len(m.quads) >= 36
+    m.validate()
+    a = dmsh_cad.mesh_polygon(square(6))
+    assert a.info["blocks"][0]["method"] == "agent"
 
 
 def test_closing_point_and_orientation_are_accepted():

@@ -154,3 +154,31 @@ def test_given_counts_are_used_and_made_even():
     closed_ok(mesh)
     got = np.array(mesh.info["edge_segments"])
     assert np.all(got >= n) and got.sum() - n.sum() <= 2
+
+
+def test_split_count_is_proportional_and_exact():
+    from dmsh_cad.sizing import _split_count
+
+    assert _split_count(570, np.array([1.178, 168.7])) == [4, 566]
+    assert _split_count(5, np.array([1.0, 1.0, 100.0])) == [1, 1, 3]
+    assert sum(_split_count(17, np.array([0.3, 2.0, 5.5]))) == 17
+
+
+SCREW = ROOT.parent / "shared" / "step-corpus" / "b123d_m6_countersunk_screw.step"
+
+
+@pytest.mark.skipif(not SCREW.exists(), reason="../shared/step-corpus is not beside the project")
+def test_thread_strips_get_matched_sides_and_the_screw_is_watertight():
+    from dmsh_cad.sizing import default_size, match_strip_sides
+
+    m = ob.extract_model(ob.load_step(SCREW))
+    n0 = fix_parity(m, edge_segments(m, default_size(m)))
+    n, frozen = match_strip_sides(m, n0)
+    n = fix_parity(m, n, frozen=frozen)
+    assert np.all(face_node_counts(m, n) % 2 == 0)
+    # face 9 is the helical thread strip: sides 41 | 15 + 31, ends 40 and 22
+    assert n[41] == n[15] + n[31]
+    assert abs(n[15] / n[31] - m.edges[15].length / m.edges[31].length) < 0.01
+    mesh = mesh_step(SCREW, workers=2)
+    mesh.validate(closed=True)
+    assert mesh.quality()["min"] > 0.02
