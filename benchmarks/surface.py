@@ -469,12 +469,12 @@ def write_csv(path: str, rows: list[dict]) -> None:
 
 
 # -- main -------------------------------------------------------------------------------------
-def bench_model(path: Path, timeout: float) -> list[dict]:
+def bench_model(path: Path, timeout: float, gmsh: bool = True) -> list[dict]:
     d = run_dmsh(path)
     target = d.get("quads") if d["done"] == "ok" else None
     fallback = None if target else default_length(path)
     rows = [dict(d, method="dmsh")]
-    for label in GMSH_METHODS:
+    for label in GMSH_METHODS if gmsh else ():
         g = run_gmsh(path, label, target, fallback, timeout)
         if d["done"] == "ok" and g["done"] in ("ok", "tris") and g["seconds"] > 0:
             g["ratio"] = d["seconds"] / g["seconds"]
@@ -494,6 +494,7 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--timeout", type=float, default=120.0, help="seconds per Gmsh run (default 120)"
     )
+    ap.add_argument("--no-gmsh", action="store_true", help="dmsh-cad only (a quick look, no ratios)")
     args = ap.parse_args(argv)
     models = list_models(args.models)
     if not models:
@@ -508,7 +509,7 @@ def main(argv=None) -> int:
             rows.append(dict(model=path.name, method="-", done="missing", seconds=0.0))
             print(format_row(rows[-1]), flush=True)
             continue
-        for r in bench_model(path, args.timeout):
+        for r in bench_model(path, args.timeout, not args.no_gmsh):
             rows.append(r)
             print(format_row(r), flush=True)
     print()

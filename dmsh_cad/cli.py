@@ -82,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("-o", "--output", help="mesh file; the suffix picks the format")
     m.add_argument("--size", type=float, default=None, help="target edge length")
     m.add_argument(
-        "--method", default="auto", choices=["auto", "agent", "expert", "fallback"]
+        "--method", default="auto", choices=["auto", "mapped", "agent", "expert", "fallback"]
     )
     m.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     m.add_argument("--report", help="write a JSON quality report here")

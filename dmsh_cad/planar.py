@@ -25,7 +25,9 @@ from .mesh import QuadMesh
 
 __all__ = ["mesh_polygon", "prepare_region", "Method", "METHODS"]
 
-Method = Literal["auto", "agent", "expert", "fallback"]
+Method = Literal["auto", "mapped", "agent", "expert", "fallback"]
+#: every method name a user may pass
+METHOD_NAMES = ("auto", "mapped", "agent", "expert", "fallback")
 RegionMesher = Callable[[np.ndarray, Sequence[np.ndarray]], tuple[np.ndarray, np.ndarray]]
 
 def mesh_region_expert(points: np.ndarray, loops: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -78,18 +80,36 @@ def mesh_region_agent(points: np.ndarray, loops: Sequence[np.ndarray]) -> tuple[
     return _smooth_env_mesh(points, loop, P, Q, "agent")
 
 
+def mesh_region_mapped(points: np.ndarray, loops: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """A transfinite grid, for a single loop of four corners whose opposite sides have equal node
+    counts (box faces, cylinder sides, thread strips): the structured answer, as Gmsh's
+    transfinite meshing gives it."""
+    from .fallback import _mapped
+
+    if len(loops) != 1 or (out := _mapped(points, np.asarray(loops[0]))) is None:
+        raise MeshingError("not a four-sided patch with matching opposite sides")
+    return out
+
+
 #: method name -> region mesher
 METHODS: dict[str, RegionMesher] = {
+    "mapped": mesh_region_mapped,
     "agent": mesh_region_agent,
     "expert": mesh_region_expert,
     "fallback": mesh_region,
 }
-#: what "auto" tries, in order. The expert is left out: it is slower than the agent and, where
-#: both finish on the shared domains, its quality is below the fallback's.
-AUTO_ORDER: tuple[str, ...] = ("agent", "fallback")
+#: what "auto" tries, in order: a structured grid where the block is a matching four-sided
+#: patch, the agent, the fallback. The expert is left out: it is slower than the agent and
+#: below it in quality on the held-out domains.
+AUTO_ORDER: tuple[str, ...] = ("mapped", "agent", "fallback")
 #: "auto" keeps a block's result when its minimum scaled Jacobian reaches this; otherwise it
 #: tries the next method and keeps the best minimum
 AUTO_ACCEPT = 0.3
+#: "auto" gives the agent blocks of at most this many boundary nodes: an advancing front costs
+#: a step per quad, each step linear in the front, while the fallback's cost grows slowly;
+#: larger blocks are the block-decomposition agent's job (not shipped yet), so they go to the
+#: fallback
+AUTO_AGENT_MAX_NODES = 160
 
 
 def run_methods(points, loops, order: Sequence[str]):
@@ -102,6 +122,9 @@ def run_methods(points, loops, order: Sequence[str]):
 
     errors, best = [], None
     for name in order:
+        if name == "agent" and len(order) > 1 and len(points) > AUTO_AGENT_MAX_NODES:
+            errors.append(f"agent: {len(points)} boundary nodes, above {AUTO_AGENT_MAX_NODES} for auto")
+            continue
         t = time.perf_counter()
         try:
             xy, quads = _run(name, points, loops)
@@ -225,8 +248,9 @@ def mesh_polygon(
         holes: loops of the holes, each ``(k, 2)``.
         size: None keeps the given points as the boundary nodes, exactly; a number resamples
             every edge to about that length (corners kept) and fixes the parity.
-        method: ``"auto"`` (the learned agents where shipped, then the rule-based expert, then
-            the fallback, per block), ``"agent"``, ``"expert"`` or ``"fallback"``.
+        method: ``"auto"`` (per block: a mapped grid where it applies, the shipped agent, the
+            fallback; see :data:`AUTO_ORDER` and :data:`AUTO_ACCEPT`), or one of ``"mapped"``,
+            ``"agent"``, ``"expert"``, ``"fallback"`` alone.
         seed: seed for any randomness of the methods (the fallback is deterministic).
 
     Returns:
@@ -238,8 +262,8 @@ def mesh_polygon(
         MeshingError: the method asked for could not mesh the region.
         OptionError: unknown method or bad size.
     """
-    if method not in ("auto", "agent", "expert", "fallback"):
-        raise OptionError(f"unknown method {method!r}: use auto, agent, expert or fallback")
+    if method not in METHOD_NAMES:
+        raise OptionError(f"unknown method {method!r}: use {', '.join(METHOD_NAMES)}")
     t0 = time.perf_counter()
     points, loops = prepare_region(outer, holes, size)
     order = [m for m in AUTO_ORDER if m in METHODS] if method == "auto" else [method]

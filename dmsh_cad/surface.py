@@ -22,7 +22,7 @@ from agents.geometry.loops import loop_defects, signed_area
 from .errors import GeometryError, MeshingError, OptionError
 from .mesh import QuadMesh
 from .parity import fix_parity
-from .planar import AUTO_ORDER, METHODS, Method, run_methods
+from .planar import AUTO_ACCEPT, AUTO_ORDER, METHOD_NAMES, METHODS, Method, run_methods
 from .sizing import default_size, edge_segments, match_strip_sides
 
 __all__ = ["mesh_step", "mesh_shape", "mesh_model"]
@@ -69,8 +69,8 @@ def mesh_model(
         counts: segment count per edge to start from instead of :func:`edge_segments`
             (parity is still fixed).
     """
-    if method not in ("auto", "agent", "expert", "fallback"):
-        raise OptionError(f"unknown method {method!r}: use auto, agent, expert or fallback")
+    if method not in METHOD_NAMES:
+        raise OptionError(f"unknown method {method!r}: use {', '.join(METHOD_NAMES)}")
     order = [m for m in AUTO_ORDER if m in METHODS] if method == "auto" else [method]
     if any(m not in METHODS for m in order):
         raise MeshingError(f"method {method!r} is not available in this build")
@@ -161,9 +161,8 @@ def mesh_model(
     t = time.perf_counter()
     next_id = int(off[-1])
     all_quads, all_fids, all_normals, interior_xyz, blocks = [], [], [], [], []
-    for face, xy, quads, block in results:
-        if xy is None:
-            raise MeshingError(f"face {face} could not be meshed: {block['error']}")
+    def to_3d(face, xy, quads):
+        """A face's planar mesh on its surface: (quads, xyz, normals), nodes repaired in 3D."""
         kind, a, b, loops = frames[face]
         pinned: list[int] = []
         keys = [k for _, ks in loops for k in ks]
@@ -199,11 +198,32 @@ def mesh_model(
                 return x, ob.surface_normals(model, face, uv)
 
         _repair_3d(q, c2, xyz, nrm, movable, lift)
+        return q, xyz, nrm, nb, keys
+
+    jobs_by_face = {job[0]: job for job in jobs}
+    for face, xy, quads, block in results:
+        if xy is None:
+            raise MeshingError(f"face {face} could not be meshed: {block['error']}")
+        q, xyz, nrm, nb, keys = to_3d(face, xy, quads)
+        # "auto" judged the block in its 2D frame; where the frame is far from isometric the 3D
+        # quality can be much lower: then the methods after the one used get their turn, and
+        # the best 3D minimum is kept
+        q3 = float(_sj3(xyz, nrm, q).min())
+        rest = list(order[order.index(block["method"]) + 1 :]) if block["method"] in order else []
+        if q3 < AUTO_ACCEPT and rest:
+            _, xy2, quads2, block2 = _mesh_face_2d(jobs_by_face[face][:3] + (rest,))
+            if xy2 is not None:
+                alt = to_3d(face, xy2, quads2)
+                q3b = float(_sj3(alt[1], alt[2], alt[0]).min())
+                if q3b > q3:
+                    block2 = dict(block2, tried=block.get("tried", []) + [f"{block['method']}: 3D minimum {q3:.3f}"])
+                    (q, xyz, nrm, nb, keys), block, q3 = alt, block2, q3b
+        block = dict(block, min_quality_3d=q3)
         interior_xyz.append(xyz[nb:])
-        local_to_global = np.empty(len(xy), dtype=np.int64)
+        local_to_global = np.empty(len(xyz), dtype=np.int64)
         local_to_global[:nb] = [gid(k) for k in keys]
-        local_to_global[nb:] = np.arange(next_id, next_id + len(xy) - nb)
-        next_id += len(xy) - nb
+        local_to_global[nb:] = np.arange(next_id, next_id + len(xyz) - nb)
+        next_id += len(xyz) - nb
         all_quads.append(local_to_global[q])
         all_normals.append(nrm[q])
         all_fids.append(np.full(len(q), face, dtype=np.int64))

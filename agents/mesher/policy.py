@@ -115,6 +115,16 @@ def run_batch(envs, policy, max_steps: int | None = None, rng=None) -> list[dict
     return out
 
 
+def _step_budget(loop) -> int:
+    """Steps an episode may take: three per quad a uniform mesh of the region would have
+    (area over the squared mean edge length), plus two per boundary node, plus 100."""
+    from agents.geometry.loops import edge_lengths, signed_area
+
+    loop = np.asarray(loop, dtype=float)
+    L = float(edge_lengths(loop).mean())
+    return int(3 * abs(signed_area(loop)) / L**2 + 2 * len(loop) + 100)
+
+
 def mesh_loops(loops_xy, policy: MesherPolicy, *, retries: int = 2, seed: int = 0, max_steps: int | None = None):
     """Mesh several simply connected loops (each counter-clockwise, even) at once.
 
@@ -131,8 +141,7 @@ def mesh_loops(loops_xy, policy: MesherPolicy, *, retries: int = 2, seed: int = 
     for attempt in range(retries + 1):
         envs = []
         for i in todo:
-            n = len(loops_xy[i])
-            env = MeshEnv(max_steps=max_steps or max(2000, 6 * n))
+            env = MeshEnv(max_steps=max_steps or _step_budget(loops_xy[i]))
             env.reset(seed=seed, options={"loops": [np.asarray(loops_xy[i], dtype=float)]})
             envs.append(env)
         res = run_batch(envs, policy, rng=None if attempt == 0 else rng)

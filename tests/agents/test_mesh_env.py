@@ -75,5 +75,5 @@ def test_expert_through_mesh_polygon():
     np.testing.assert_array_equal(m.points[:20, :2], square(5))
     with pytest.raises(dmsh_cad.MeshingError, match="simply connected"):
         dmsh_cad.mesh_polygon(circle(20, 2.0), [circle(8, 0.5)], method="expert")
-    # "auto" does not pick the expert yet
-    assert dmsh_cad.mesh_polygon(square(5)).info["blocks"][0]["method"] == "fallback"
+    # "auto" does not call the expert: a square is a mapped grid
+    assert dmsh_cad.mesh_polygon(square(5)).info["blocks"][0]["method"] == "mapped"

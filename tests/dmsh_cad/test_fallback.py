@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 
 import dmsh_cad
 from tests.shapes import (
@@ -45,25 +45,25 @@ def check_mesh(mesh: dmsh_cad.QuadMesh, outer, holes=()):
 
 
 def test_unit_square_is_mostly_perfect():
-    sj = check_mesh(dmsh_cad.mesh_polygon(square(4)), square(4))
+    sj = check_mesh(dmsh_cad.mesh_polygon(square(4), method="fallback"), square(4))
     assert sj.mean() > 0.95
 
 
 def test_single_convex_quad_is_kept():
     q = np.array([[0, 0], [1, 0], [1.2, 1], [0, 1.0]])
-    m = dmsh_cad.mesh_polygon(q)
+    m = dmsh_cad.mesh_polygon(q, method="fallback")
     assert len(m.quads) == 1
     check_mesh(m, q)
 
 
 def test_l_shape_quality():
-    sj = check_mesh(dmsh_cad.mesh_polygon(l_shape(5)), l_shape(5))
+    sj = check_mesh(dmsh_cad.mesh_polygon(l_shape(5), method="fallback"), l_shape(5))
     assert sj.min() > 0.5 and sj.mean() > 0.85
 
 
 def test_annulus():
     outer, hole = circle(48, 1.0), circle(24, 0.4)[::-1]
-    sj = check_mesh(dmsh_cad.mesh_polygon(outer, [hole]), outer, [hole])
+    sj = check_mesh(dmsh_cad.mesh_polygon(outer, [hole], method="fallback"), outer, [hole])
     assert sj.min() > 0.4
 
 
@@ -71,35 +71,44 @@ def test_annulus():
 def test_tiny_and_odd_holes(n_hole):
     outer = circle(40 + (n_hole % 2), 1.0)
     hole = circle(n_hole, 0.2, (0.1, -0.2))
-    check_mesh(dmsh_cad.mesh_polygon(outer, [hole]), outer, [hole])
+    check_mesh(dmsh_cad.mesh_polygon(outer, [hole], method="fallback"), outer, [hole])
 
 
 @given(star_shaped())
 def test_star_shaped(outer):
-    check_mesh(dmsh_cad.mesh_polygon(outer), outer)
+    check_mesh(dmsh_cad.mesh_polygon(outer, method="fallback"), outer)
 
 
 @given(star_shaped(rmin=0.05, max_n=60))
 def test_spiky(outer):
-    check_mesh(dmsh_cad.mesh_polygon(outer), outer)
+    check_mesh(dmsh_cad.mesh_polygon(outer, method="fallback"), outer)
 
 
 @given(convex())
 def test_convex(outer):
-    check_mesh(dmsh_cad.mesh_polygon(outer), outer)
+    check_mesh(dmsh_cad.mesh_polygon(outer, method="fallback"), outer)
 
 
 @given(sliver())
 def test_slivers(outer):
-    check_mesh(dmsh_cad.mesh_polygon(outer), outer)
+    check_mesh(dmsh_cad.mesh_polygon(outer, method="fallback"), outer)
 
 
 @given(with_holes())
 def test_holes(region):
     outer, holes = region
-    check_mesh(dmsh_cad.mesh_polygon(outer, holes), outer, holes)
+    check_mesh(dmsh_cad.mesh_polygon(outer, holes, method="fallback"), outer, holes)
 
 
 @given(star_shaped(min_n=300, max_n=600, smooth_only=True))
 def test_very_fine(outer):
-    check_mesh(dmsh_cad.mesh_polygon(outer), outer)
+    check_mesh(dmsh_cad.mesh_polygon(outer, method="fallback"), outer)
+
+
+@settings(max_examples=8)
+@given(star_shaped(max_n=60, smooth_only=True))
+def test_auto_keeps_the_invariants_with_the_agent_first(outer):
+    """"auto" (mapped grid, agent, fallback, by quality) gives a mesh with the same invariants."""
+    m = dmsh_cad.mesh_polygon(outer)
+    check_mesh(m, outer)
+    assert m.info["blocks"][0]["method"] in ("mapped", "agent", "fallback")

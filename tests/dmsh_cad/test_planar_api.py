@@ -56,7 +56,7 @@ def test_the_shipped_agent_meshes_a_square_alone_and_auto_reports_it():
     assert m.info["blocks"][0]["method"] == "agent"
     assert m.quality()["min"] > 0.5 and len(m.quads) >= 36
     m.validate()
-    a = dmsh_cad.mesh_polygon(square(6))
+    a = dmsh_cad.mesh_polygon(l_shape(4))
     assert a.info["blocks"][0]["method"] == "agent"
 
 
@@ -86,9 +86,13 @@ def test_size_resamples_keeps_corners_and_fixes_parity():
 def test_info_blocks_report_the_method():
     m = dmsh_cad.mesh_polygon(l_shape(4))
     (block,) = m.info["blocks"]
-    assert block["method"] == "fallback" and block["seconds"] >= 0 and block["steps"] == len(m.quads)
-    m2 = dmsh_cad.mesh_polygon(l_shape(4), method="fallback")
+    assert block["method"] in ("agent", "fallback") and block["seconds"] >= 0 and block["steps"] == len(m.quads)
+    assert block["min_quality"] == pytest.approx(m.quality()["min"])
+    m2 = dmsh_cad.mesh_polygon(l_shape(4))
     np.testing.assert_array_equal(m.quads, m2.quads)  # deterministic
+    np.testing.assert_array_equal(m.points, m2.points)
+    sq = dmsh_cad.mesh_polygon(square(4))
+    assert sq.info["blocks"][0]["method"] == "mapped" and sq.quality()["min"] == pytest.approx(1.0)
 
 
 def test_quadmesh_is_frozen_and_checks_itself():
@@ -144,9 +148,8 @@ def _domains():
     return out
 
 
-# star2: 30 nodes on a star with 26-degree tips, 3 nodes per edge: its tip quads cap the mean
-# near 0.84 with this method (min 0.44 is the tips' own sine, the best possible).
-KNOWN_BELOW_BAR = {"star2"}
+# star2 (30 nodes, 26-degree tips) capped the fallback's mean near 0.84; the agent meets the bar
+KNOWN_BELOW_BAR: set[str] = set()
 
 
 @pytest.mark.parametrize(

@@ -84,7 +84,8 @@ def test_mesh_step_samples_and_parallel_matches_serial():
     closed_ok(serial)
     par = mesh_step(path, workers=2)
     np.testing.assert_array_equal(serial.quads, par.quads)
-    assert {b["method"] for b in serial.info["blocks"]} == {"fallback"}
+    methods = [b["method"] for b in serial.info["blocks"]]
+    assert set(methods) <= {"mapped", "agent", "fallback"} and "agent" in methods
     assert set(serial.info["timings"]) >= {"planar", "assemble"}
 
 
