@@ -23,7 +23,7 @@ from .errors import GeometryError, MeshingError, OptionError
 from .fallback import mesh_region
 from .mesh import QuadMesh
 
-__all__ = ["mesh_polygon", "prepare_region", "Method", "METHODS"]
+__all__ = ["mesh_polygon", "prepare_region", "run_methods", "run_methods_many", "Method", "METHODS"]
 
 Method = Literal["auto", "mapped", "agent", "expert", "fallback"]
 #: every method name a user may pass
@@ -63,21 +63,45 @@ def _smooth_env_mesh(points, loop, P, Q, name):
     return out, quads
 
 
-def mesh_region_agent(points: np.ndarray, loops: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """The shipped P-SAC meshing agent on one simply connected region (deterministic first, then
-    two sampled retries), followed by the same smoothing as the expert's."""
+def mesh_regions_agent(regions: Sequence[tuple[np.ndarray, Sequence[np.ndarray]]]) -> list:
+    """The shipped P-SAC meshing agent on many simply connected regions at once: one forward
+    pass serves one step of every episode still running (deterministic first, then two sampled
+    retries for the ones not finished), then the same smoothing as the expert's. Returns per
+    region ``(points, quads)`` or the :class:`MeshingError` that says why not."""
     from agents.mesher.policy import default_policy, mesh_loops
 
-    if len(loops) != 1:
-        raise MeshingError("the agent meshes simply connected regions (holes need the hole agent)")
+    out: list = [None] * len(regions)
     policy = default_policy()
-    if policy is None:
-        raise MeshingError("no trained mesher weights are shipped (agents/weights/mesher.pt)")
-    loop = np.asarray(loops[0])
-    ((P, Q, res),) = mesh_loops([points[loop]], policy)
-    if not res["finished"]:
-        raise MeshingError(f"the agent did not finish ({res['steps']} steps, {res['attempts']} attempts)")
-    return _smooth_env_mesh(points, loop, P, Q, "agent")
+    todo = []
+    for i, (_points, loops) in enumerate(regions):
+        if len(loops) != 1:
+            out[i] = MeshingError("the agent meshes simply connected regions (holes need the hole agent)")
+        elif policy is None:
+            out[i] = MeshingError("no trained mesher weights are shipped (agents/weights/mesher.pt)")
+        else:
+            todo.append(i)
+    if not todo:
+        return out
+    loops_xy = [regions[i][0][np.asarray(regions[i][1][0])] for i in todo]
+    for i, (P, Q, res) in zip(todo, mesh_loops(loops_xy, policy)):
+        points, loops = regions[i]
+        if not res["finished"]:
+            out[i] = MeshingError(f"the agent did not finish ({res['steps']} steps, {res['attempts']} attempts)")
+            continue
+        try:
+            out[i] = _smooth_env_mesh(points, np.asarray(loops[0]), P, Q, "agent")
+        except MeshingError as exc:
+            out[i] = exc
+    return out
+
+
+def mesh_region_agent(points: np.ndarray, loops: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The shipped P-SAC meshing agent on one simply connected region (see
+    :func:`mesh_regions_agent`)."""
+    (r,) = mesh_regions_agent([(points, loops)])
+    if isinstance(r, MeshingError):
+        raise r
+    return r
 
 
 def mesh_region_mapped(points: np.ndarray, loops: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -110,45 +134,91 @@ AUTO_ACCEPT = 0.3
 #: larger blocks are the block-decomposition agent's job (not shipped yet), so they go to the
 #: fallback
 AUTO_AGENT_MAX_NODES = 160
+#: methods after which "auto" still runs the next ones and keeps the better mesh (by minimum
+#: scaled Jacobian reaching AUTO_ACCEPT, then min + mean): the agent's mean is often higher
+#: than the fallback's, its minimum sometimes lower, and the fallback is cheap
+AUTO_COMPARE = ("agent",)
 
 
 def run_methods(points, loops, order: Sequence[str]):
-    """Mesh one block with the first method of ``order`` that succeeds well enough.
+    """Mesh one block with the first method of ``order`` that succeeds well enough (see
+    :func:`run_methods_many`). Returns ``(xy, quads, block_info)``; MeshingError otherwise."""
+    (r,) = run_methods_many([(points, loops)], order)
+    if isinstance(r, MeshingError):
+        raise r
+    return r
+
+
+def run_methods_many(regions: Sequence[tuple[np.ndarray, Sequence[np.ndarray]]], order: Sequence[str]) -> list:
+    """Mesh many blocks, method by method of ``order``; the agent plays all its blocks in one
+    batch.
 
     With one method, its result or its MeshingError. With several ("auto"), a result whose
-    minimum scaled Jacobian is below :data:`AUTO_ACCEPT` is kept aside while the next method
-    runs, and the best minimum wins. Returns ``(xy, quads, block_info)``."""
+    minimum scaled Jacobian is below :data:`AUTO_ACCEPT`, or that comes from a method of
+    :data:`AUTO_COMPARE`, is kept aside while the next method runs, and the best wins (a minimum
+    reaching AUTO_ACCEPT first, then the larger min + mean); "auto" gives the agent blocks of at
+    most :data:`AUTO_AGENT_MAX_NODES` boundary nodes. Returns per block
+    ``(xy, quads, block_info)`` or a MeshingError."""
     from agents.geometry.quality import scaled_jacobian
 
-    errors, best = [], None
+    errors: list[list[str]] = [[] for _ in regions]
+    best: list = [None] * len(regions)
+    done = [False] * len(regions)
     for name in order:
-        if name == "agent" and len(order) > 1 and len(points) > AUTO_AGENT_MAX_NODES:
-            errors.append(f"agent: {len(points)} boundary nodes, above {AUTO_AGENT_MAX_NODES} for auto")
+        todo = []
+        for i, (points, _) in enumerate(regions):
+            if done[i]:
+                continue
+            if name == "agent" and len(order) > 1 and len(points) > AUTO_AGENT_MAX_NODES:
+                errors[i].append(f"agent: {len(points)} boundary nodes, above {AUTO_AGENT_MAX_NODES} for auto")
+                continue
+            todo.append(i)
+        if not todo:
             continue
         t = time.perf_counter()
-        try:
-            xy, quads = _run(name, points, loops)
-        except MeshingError as exc:
-            errors.append(f"{name}: {exc}")
-            continue
-        q = float(scaled_jacobian(xy, quads).min()) if len(quads) else 0.0
-        block = {
-            "method": name,
-            "steps": int(len(quads)),
-            "seconds": time.perf_counter() - t,
-            "boundary_nodes": int(len(points)),
-            "min_quality": q,
-        }
-        if errors:
-            block["tried"] = list(errors)
-        if best is None or q > best[2]["min_quality"]:
-            best = (xy, quads, block)
-        if q >= AUTO_ACCEPT or len(order) == 1:
-            break
-        errors.append(f"{name}: minimum quality {q:.3f} below {AUTO_ACCEPT}")
-    if best is None:
-        raise MeshingError("; ".join(errors))
-    return best
+        if name == "agent":
+            outs = mesh_regions_agent([regions[i] for i in todo])
+            each = (time.perf_counter() - t) / len(todo)  # the batch's time, shared out
+            timed = [(r, each) for r in outs]
+        else:
+            timed = []
+            for i in todo:
+                t1 = time.perf_counter()
+                try:
+                    r = _run(name, *regions[i])
+                except MeshingError as exc:
+                    r = exc
+                timed.append((r, time.perf_counter() - t1))
+        for i, (r, sec) in zip(todo, timed):
+            if isinstance(r, MeshingError):
+                errors[i].append(f"{name}: {r}")
+                continue
+            xy, quads = r
+            sj = scaled_jacobian(xy, quads) if len(quads) else np.zeros(1)
+            q, qm = float(sj.min()), float(sj.mean())
+            block = {
+                "method": name,
+                "steps": int(len(quads)),
+                "seconds": sec,
+                "boundary_nodes": int(len(regions[i][0])),
+                "min_quality": q,
+                "mean_quality": qm,
+            }
+            if errors[i]:
+                block["tried"] = list(errors[i])
+            if best[i] is None or _rank(block) > _rank(best[i][2]):
+                best[i] = (xy, quads, block)
+            if len(order) == 1 or (q >= AUTO_ACCEPT and name not in AUTO_COMPARE):
+                done[i] = True
+            elif q < AUTO_ACCEPT:
+                errors[i].append(f"{name}: minimum quality {q:.3f} below {AUTO_ACCEPT}")
+            else:
+                errors[i].append(f"{name}: min {q:.3f}, mean {qm:.3f}, compared with the next method")
+    return [b if b is not None else MeshingError("; ".join(e)) for b, e in zip(best, errors)]
+
+
+def _rank(block: dict) -> tuple:
+    return (block["min_quality"] >= AUTO_ACCEPT, block["min_quality"] + block["mean_quality"])
 
 
 def _as_loop(obj, name: str) -> np.ndarray:

@@ -22,20 +22,29 @@ from agents.geometry.loops import loop_defects, signed_area
 from .errors import GeometryError, MeshingError, OptionError
 from .mesh import QuadMesh
 from .parity import fix_parity
-from .planar import AUTO_ACCEPT, AUTO_ORDER, METHOD_NAMES, METHODS, Method, run_methods
+from .planar import AUTO_ACCEPT, AUTO_ORDER, METHOD_NAMES, METHODS, Method, run_methods_many
 from .sizing import default_size, edge_segments, match_strip_sides
 
 __all__ = ["mesh_step", "mesh_shape", "mesh_model"]
 
 
 def _mesh_face_2d(job: tuple) -> tuple:
-    """Worker: mesh one face's scaled UV region. Runs in a subprocess; pure numpy."""
-    face, points, loops, order = job
-    try:
-        xy, quads, block = run_methods(points, loops, order)
-    except MeshingError as exc:
-        return face, None, None, {"error": str(exc)}
-    return face, xy, quads, block
+    """Mesh one face's scaled UV region."""
+    return _mesh_faces_2d([job])[0]
+
+
+def _mesh_faces_2d(jobs: list) -> list:
+    """Worker: mesh a chunk of faces' scaled UV regions, the agent's faces in one batch. Runs in
+    a subprocess; numpy only."""
+    order = jobs[0][3] if jobs else ()
+    outs = run_methods_many([(points, loops) for _, points, loops, _ in jobs], order)
+    res = []
+    for (face, *_), r in zip(jobs, outs):
+        if isinstance(r, MeshingError):
+            res.append((face, None, None, {"error": str(r)}))
+        else:
+            res.append((face, *r))
+    return res
 
 
 def _metric_frame(model: ob.BRepModel, face: int, uv: np.ndarray) -> np.ndarray:
@@ -144,17 +153,20 @@ def mesh_model(
     t = time.perf_counter()
     workers = os.cpu_count() or 1 if workers is None else max(1, int(workers))
     results = []
+    # chunks of faces: each chunk is one task, and the agent plays a chunk's faces in one batch
+    per = max(1, min(32, len(jobs) // (4 * workers))) if workers > 1 else 16
+    chunks = [jobs[k : k + per] for k in range(0, len(jobs), per)]
     if workers > 1 and len(jobs) > 4:
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            for k, r in enumerate(pool.map(_mesh_face_2d, jobs, chunksize=max(1, len(jobs) // (4 * workers)))):
-                results.append(r)
+            for r in pool.map(_mesh_faces_2d, chunks):
+                results.extend(r)
                 if progress:
-                    progress(k + 1, len(jobs))
+                    progress(len(results), len(jobs))
     else:
-        for k, job in enumerate(jobs):
-            results.append(_mesh_face_2d(job))
+        for chunk in chunks:
+            results.extend(_mesh_faces_2d(chunk))
             if progress:
-                progress(k + 1, len(jobs))
+                progress(len(results), len(jobs))
     timings["planar"] = time.perf_counter() - t
 
     # back to 3D and assemble

@@ -47,9 +47,11 @@ class MesherPolicy:
         sd = torch.load(Path(path), map_location="cpu", weights_only=True)
         return cls.from_actor_state(sd["config"], sd["actor"])
 
-    def act(self, obs: np.ndarray, mask: np.ndarray, rng: np.random.Generator | None = None):
+    def act(self, obs: np.ndarray, mask: np.ndarray, rng=None):
         """``(types (B,), params (B, 2))`` for ``obs (B, 19)`` and ``mask (B, K)``:
-        deterministic (argmax type, mean parameters), or sampled from the policy with ``rng``."""
+        deterministic (argmax type, mean parameters), or sampled from the policy with ``rng``
+        (one generator, or a list of one per row so that a row's draw does not depend on the
+        rest of the batch)."""
         x = np.atleast_2d(np.asarray(obs, dtype=np.float64))
         for w, b in self.layers:
             x = np.maximum(x @ w + b, 0.0)
@@ -59,8 +61,12 @@ class MesherPolicy:
         logits = np.where(m, logits, -np.inf)
         if rng is None:
             k = logits.argmax(axis=1)
-        else:  # Gumbel-max sampling of the masked categorical
-            k = (logits + rng.gumbel(size=logits.shape)).argmax(axis=1)
+        else:  # Gumbel-max sampling of the masked categorical, and the Gaussian noise
+            rows = rng if isinstance(rng, list) else None
+            g = np.stack([r.gumbel(size=logits.shape[1]) for r in rows]) if rows else rng.gumbel(size=logits.shape)
+            k = (logits + g).argmax(axis=1)
+            eps = (np.stack([r.standard_normal(max(self.param_dims)) for r in rows]) if rows
+                   else rng.standard_normal((len(x), max(self.param_dims))))
         z = np.zeros((len(x), max(self.param_dims)))
         for t, (w, b) in self.heads.items():
             d = self.param_dims[t]
@@ -68,7 +74,7 @@ class MesherPolicy:
             u = out[:, :d]
             if rng is not None:
                 log_std = np.clip(out[:, d : 2 * d], -5.0, 2.0)
-                u = u + np.exp(log_std) * rng.standard_normal(u.shape)
+                u = u + np.exp(log_std) * eps[:, :d]
             sel = k == t
             z[sel, :d] = np.tanh(u)[sel]
         return k, z
@@ -93,13 +99,14 @@ def model_card() -> dict | None:
 def run_batch(envs, policy, max_steps: int | None = None, rng=None) -> list[dict]:
     """Play every (already reset) environment to its end with one forward pass per step of all
     the episodes still running; returns per env ``{"finished", "steps", "return"}``.
-    ``rng`` samples the actions (None: deterministic)."""
+    ``rng`` samples the actions (None: deterministic; a list: one generator per env)."""
     obs = [env._obs() for env in envs]
     masks = [env._info()["mask"] for env in envs]
     active = list(range(len(envs)))
     out = [{"finished": False, "steps": 0, "return": 0.0} for _ in envs]
     while active:
-        k, z = policy.act(np.stack([obs[i] for i in active]), np.stack([masks[i] for i in active]), rng)
+        r_rows = [rng[i] for i in active] if isinstance(rng, list) else rng
+        k, z = policy.act(np.stack([obs[i] for i in active]), np.stack([masks[i] for i in active]), r_rows)
         still = []
         for j, i in enumerate(active):
             o, r, term, trunc, info = envs[i].step((int(k[j]), z[j].astype(np.float32)))
@@ -135,7 +142,9 @@ def mesh_loops(loops_xy, policy: MesherPolicy, *, retries: int = 2, seed: int = 
     """
     from agents.envs.mesh_env import MeshEnv
 
-    rng = np.random.default_rng(seed)
+    # one generator per loop, from the seed and the loop's own nodes: a loop's sampled retries do
+    # not depend on which other loops share its batch
+    rngs = [np.random.default_rng([seed, len(lp), int(abs(np.asarray(lp)).sum() * 1e6) % 2**32]) for lp in loops_xy]
     results: list = [None] * len(loops_xy)
     todo = list(range(len(loops_xy)))
     for attempt in range(retries + 1):
@@ -144,7 +153,7 @@ def mesh_loops(loops_xy, policy: MesherPolicy, *, retries: int = 2, seed: int = 
             env = MeshEnv(max_steps=max_steps or _step_budget(loops_xy[i]))
             env.reset(seed=seed, options={"loops": [np.asarray(loops_xy[i], dtype=float)]})
             envs.append(env)
-        res = run_batch(envs, policy, rng=None if attempt == 0 else rng)
+        res = run_batch(envs, policy, rng=None if attempt == 0 else [rngs[i] for i in todo])
         left = []
         for i, env, r in zip(todo, envs, res):
             r["attempts"] = attempt + 1
