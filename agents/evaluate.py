@@ -74,12 +74,24 @@ def summarize(rows: list[dict], names=None) -> dict:
     }
 
 
-def evaluate_mesher(domains_dir=None, weights=None, all_domains=False, retries=2, expert=True):
+def validation_domains(n: int, seed: int = 2027) -> dict:
+    """``n`` generated domains (the training distribution, other draws): for choosing among
+    checkpoints without looking at the held-out domains."""
+    from agents.mesher.domains import generated_domain
+
+    rng = np.random.default_rng(seed)
+    return {f"gen{i:03d}": generated_domain(rng) for i in range(n)}
+
+
+def evaluate_mesher(domains_dir=None, weights=None, all_domains=False, retries=2, expert=True, generated=0):
     from agents.mesher.domains import HELD_OUT, shared_domains
     from agents.mesher.policy import WEIGHTS, MesherPolicy
 
     policy = MesherPolicy.load(weights or WEIGHTS)
-    loops = shared_domains(None if all_domains else HELD_OUT, domains_dir)
+    if generated:
+        loops = validation_domains(generated)
+    else:
+        loops = shared_domains(None if all_domains else HELD_OUT, domains_dir)
     if not loops:
         raise SystemExit(f"no domains found in {domains_dir}")
     rows = {"agent": [], "expert": []}
@@ -113,10 +125,12 @@ def main(argv=None) -> int:
     p.add_argument("--all", action="store_true", help="every domain of the folder, not only the held-out ones")
     p.add_argument("--retries", type=int, default=2, help="sampled episodes after a failed deterministic one")
     p.add_argument("--no-expert", action="store_true", help="skip the expert's column")
+    p.add_argument("--generated", type=int, default=0,
+                   help="evaluate on this many generated validation domains instead (checkpoint choice)")
     p.add_argument("--csv", default=None, help="per-domain rows to this CSV")
     p.add_argument("--json", default=None, help="summary to this JSON")
     a = p.parse_args(argv[1:])
-    rows = evaluate_mesher(a.domains, a.weights, a.all, a.retries, not a.no_expert)
+    rows = evaluate_mesher(a.domains, a.weights, a.all, a.retries, not a.no_expert, a.generated)
     head = f"{'done':>4} {'quads':>6} {'min':>6} {'mean':>6} {'var':>8} {'steps':>6} {'s':>6}"
     print(f"{'domain':<20} {'nodes':>5} | agent: {head}" + (f" | expert: {head}" if rows["expert"] else ""))
     for i, r in enumerate(rows["agent"]):
