@@ -119,7 +119,9 @@ def match_strip_sides(model: BRepModel, n: np.ndarray, *, width_factor: float = 
     its mean width ``w = area / (perimeter / 2)``) are taken out, its edges form exactly two
     chains, the long sides, and ``w`` is below ``width_factor`` mean segment lengths. Both sides
     get the larger of their two counts, split over each side's edges in proportion to their
-    lengths, so that node i of one side faces node i of the other. That can change face parities
+    lengths, so that node i of one side faces node i of the other, never fewer on an edge than it
+    had (a strip whose sides already agree is left alone; one that would need more than twice
+    its longer side too). That can change face parities
     elsewhere: returns ``(counts, frozen edges)``, and the caller fixes parity again with the
     matched sides frozen (:func:`dmsh_cad.parity.fix_parity`). Repeated until no strip changes.
     """
@@ -157,27 +159,47 @@ def match_strip_sides(model: BRepModel, n: np.ndarray, *, width_factor: float = 
             seg = perim / max(int(sum(n[e] for e in wire)), 1)
             if width > width_factor * seg:
                 continue
-            S = max(int(sum(n[wire[k]] for k in c)) for c in chains)
+            sides = [int(sum(n[wire[k]] for k in c)) for c in chains]
+            if sides[0] == sides[1]:
+                continue
+            # enough nodes that no edge of either side gets fewer segments than it has (at most
+            # twice the longer side; beyond that the strip is left to the mesher)
+            S = max(sides)
             for c in chains:
-                want = _split_count(S, lengths[c])
+                Lc = lengths[c].sum()
+                for k in c:
+                    if n[wire[k]] >= 2:
+                        S = max(S, int(np.ceil(n[wire[k]] * Lc / lengths[k] - 1e-9)))
+            if S > 2 * max(sides):
+                continue
+            wants = []
+            for c in chains:
+                wants.append(_split_count(S, lengths[c], floor=np.array([n[wire[k]] for k in c])))
+            S = max(sum(w) for w in wants)
+            wants = [_split_count(S, lengths[c], floor=np.array([n[wire[k]] for k in c])) for c in chains]
+            if sum(wants[0]) != sum(wants[1]):
+                continue
+            for c, want in zip(chains, wants):
                 for k, m in zip(c, want):
                     if n[wire[k]] != m:
                         n[wire[k]] = m
                         changed = True
-                    frozen.add(int(wire[k]))
+            frozen.update(int(e) for e in wire)  # the ends too: a mapped grid needs them equal
         if not changed:
             break
     return n, frozen
 
 
-def _split_count(total: int, lengths: np.ndarray) -> list[int]:
-    """``total`` split over edges in proportion to their lengths, each at least 1 (largest
-    remainders get the rounding)."""
+def _split_count(total: int, lengths: np.ndarray, floor=None) -> list[int]:
+    """``total`` split over edges in proportion to their lengths, each at least 1 and at least
+    ``floor`` (largest remainders get the rounding; the sum exceeds ``total`` only where the
+    floors demand it)."""
     x = total * lengths / lengths.sum()
-    m = np.maximum(np.floor(x).astype(np.int64), 1)
+    lo = np.ones(len(x), dtype=np.int64) if floor is None else np.maximum(np.asarray(floor, dtype=np.int64), 1)
+    m = np.maximum(np.floor(x).astype(np.int64), lo)
     while m.sum() < total:
         m[int(np.argmax(x - m))] += 1
-    while m.sum() > total:
-        k = int(np.argmax(np.where(m > 1, m - x, -np.inf)))
+    while m.sum() > total and (m > lo).any():
+        k = int(np.argmax(np.where(m > lo, m - x, -np.inf)))
         m[k] -= 1
     return [int(v) for v in m]
