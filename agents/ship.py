@@ -46,8 +46,10 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m agents.ship mesher")
     p.add_argument("--run-dir", required=True)
     p.add_argument("--from-checkpoint", action="store_true")
+    p.add_argument("--actor", default=None, help="ship this actor file (a snapshot of the run) instead")
     p.add_argument("--command", default=None, help="the training command to record (default from args.json)")
     p.add_argument("--note", default="", help="a free-text line for the card")
+    p.add_argument("--extra", default=None, help="a JSON object merged into the card")
     a = p.parse_args(argv[1:])
     import torch
 
@@ -57,7 +59,12 @@ def main(argv=None) -> int:
 
     run = Path(a.run_dir)
     args = json.loads((run / "args.json").read_text())
-    if a.from_checkpoint:
+    if a.actor:
+        sd = torch.load(a.actor, map_location="cpu", weights_only=True)
+        prog = list(csv.DictReader((run / "progress.csv").open()))
+        row = next(r for r in prog if int(r["step"]) >= int(sd["steps"]))
+        state = {"step": sd["steps"], "episode": int(row["episode"]), "wall": float(row["wall_s"])}
+    elif a.from_checkpoint:
         ck = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=False)
         sd = {"config": ck["agent"]["config"], "actor": ck["agent"]["actor"],
               "steps": ck["state"]["step"], "seed": args["seed"]}
@@ -84,6 +91,7 @@ def main(argv=None) -> int:
                  "variance": round(float(r["sj"].var()), 5) if r["finished"] else None,
                  "steps": r["steps"], "seconds": round(r["seconds"], 2)} for r in rs]
 
+    card_extra = json.loads(a.extra) if a.extra else {}
     cmd = a.command or ("python -m agents.train mesher " + " ".join(
         f"--{k.replace('_', '-')} {v}" for k, v in args.items() if not isinstance(v, bool) or v))
     card = {
@@ -115,6 +123,7 @@ def main(argv=None) -> int:
         "per_domain": {"agent": table(rows["agent"]), "expert": table(rows["expert"])},
         "learning_curve": _curve(run / "progress.csv") if (run / "progress.csv").exists() else [],
         "note": a.note,
+        **card_extra,
     }
     out = WEIGHTS.with_suffix(".json")
     tmp = out.with_suffix(".json.tmp")
