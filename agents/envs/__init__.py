@@ -1,8 +1,9 @@
 """Gymnasium environments of the paper (section 3.1 for the mesher).
 
-So far: the reward terms and the reference-vertex score (`reward.py`), the polar observation
-(`state.py`) and the meshing environment (`mesh_env.py`, registered as ``dmsh/QuadMesh-v0``);
-the rule-based expert and the profile are still to come.
+The reward terms and the reference-vertex score (`reward.py`), the polar observation
+(`state.py`) and the meshing environment (`mesh_env.py`, registered as ``dmsh/QuadMesh-v0``).
+The rule-based expert that plays it is ``agents.mesher.expert``, the learned agent
+``agents.mesher.psac`` (trained by ``python -m agents.train mesher``).
 """
 
 import gymnasium as gym

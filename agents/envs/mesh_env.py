@@ -14,8 +14,8 @@ count toward the repair loop (Algorithm 1). The episode ends with ``R_finish`` w
 left and they form a valid quad, with a penalty on an unrecoverable deadlock, and is truncated at
 ``max_steps``.
 
-Not yet here (see the meshing-environment issue): the expert policy, the profile, and
-``mesh_polygon(method="expert")``.
+Played by the rule-based expert (``agents.mesher.expert``, ``mesh_polygon(method="expert")``)
+and by the P-SAC agent (``agents.mesher.psac``; ``method="agent"``).
 """
 
 from __future__ import annotations

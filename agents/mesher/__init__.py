@@ -1,1 +1,2 @@
-"""The meshing agent's policies: the rule-based expert (and, later, P-SAC)."""
+"""The meshing agent: the rule-based expert (``expert``), P-SAC (``psac``), fast batched inference
+of the shipped weights (``policy``) and the training / evaluation domains (``domains``)."""
