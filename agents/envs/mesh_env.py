@@ -25,7 +25,7 @@ import numpy as np
 import shapely
 from gymnasium import spaces
 
-from agents.geometry.loops import interior_angles, signed_area
+from agents.geometry.loops import interior_angles, roll, signed_area
 from agents.geometry.predicates import quad_is_valid
 from agents.geometry.quality import scaled_jacobian
 
@@ -88,7 +88,7 @@ class MeshEnv(gym.Env):
         self.points = [p for p in outer]
         self.n_boundary = len(outer)
         self.front = [int(i) for i in self.ccw_perm]
-        le = np.linalg.norm(np.roll(outer, -1, axis=0) - outer, axis=1)
+        le = np.linalg.norm(roll(outer, -1, axis=0) - outer, axis=1)
         self.L = float(options.get("target_size", le.mean()))
         self.quads: list[list[int]] = []
         self.valence = np.zeros(len(outer), dtype=np.int64).tolist()
@@ -100,6 +100,8 @@ class MeshEnv(gym.Env):
         self.streak = 0
         self.blacklist: dict[int, int] = {}
         self.strikes: dict[int, int] = {}
+        self._moved = 0  # bumped when nodes move in place (repair), for the front cache
+        self._cache: dict = {}
         self._select()
         return self._obs(), self._info()
 
@@ -107,14 +109,34 @@ class MeshEnv(gym.Env):
     def _xy(self, ids) -> np.ndarray:
         return np.array([self.points[i] for i in ids], dtype=float)
 
+    def _fx(self) -> np.ndarray:
+        """The front's coordinates (read-only), cached until the front or the points change."""
+        key = (tuple(self.front), len(self.points), self._moved)
+        if self._cache.get("key") != key:
+            f = self._xy(self.front)
+            f.setflags(write=False)
+            self._cache = {"key": key, "fx": f}
+        return self._cache["fx"]
+
     def _region(self) -> shapely.Polygon:
-        return shapely.Polygon(self._xy(self.front))
+        fx = self._fx()
+        if "region" not in self._cache:
+            self._cache["region"] = shapely.Polygon(fx)
+        return self._cache["region"]
+
+    def _region_buffered(self):
+        region = self._region()
+        if "buffered" not in self._cache:
+            buf = region.buffer(1e-9 * self.L)
+            shapely.prepare(buf)
+            self._cache["buffered"] = buf
+        return self._cache["buffered"]
 
     def _select(self) -> None:
-        f = self._xy(self.front)
+        f = self._fx()
         ang = interior_angles(f)
-        le = np.linalg.norm(np.roll(f, -1, axis=0) - f, axis=1)
-        mean_le = 0.5 * (le + np.roll(le, 1))
+        le = np.linalg.norm(roll(f, -1, axis=0) - f, axis=1)
+        mean_le = 0.5 * (le + roll(le, 1))
         original = np.array([i < self.n_boundary for i in self.front])
         s = R.priority_score(ang, mean_le, self.L, original=original)
         for k, node in enumerate(self.front):
@@ -126,8 +148,8 @@ class MeshEnv(gym.Env):
         self.ref = int(np.argmin(s))
 
     def _obs(self) -> np.ndarray:
-        area = abs(signed_area(self._xy(self.front)))
-        return observe(self._xy(self.front), self.ref, self.L, area / self.area0, self._region())
+        area = abs(signed_area(self._fx()))
+        return observe(self._fx(), self.ref, self.L, area / self.area0, self._region())
 
     def _info(self) -> dict:
         n = len(self.front)
@@ -139,15 +161,18 @@ class MeshEnv(gym.Env):
         }
 
     def _front_edges(self):
-        f = self._xy(self.front)
-        return f, np.roll(f, -1, axis=0)
+        self._fx()
+        if "edges" not in self._cache:
+            f = self._cache["fx"]
+            self._cache["edges"] = (f, roll(f, -1, axis=0))
+        return self._cache["edges"]
 
     def _valid(self, quad_xy: np.ndarray) -> bool:
         """Strictly convex (every corner's scaled Jacobian above ``min_quality``), inside the
         current region, crossing no front edge."""
         if scaled_jacobian(quad_xy, np.array([[0, 1, 2, 3]]))[0] < self.min_quality:
             return False
-        return quad_is_valid(quad_xy, self._region().buffer(1e-9 * self.L), self._front_edges())
+        return quad_is_valid(quad_xy, self._region_buffered(), self._front_edges())
 
     # -- the two action types ---------------------------------------------------------------
     def _stitch(self):
@@ -171,7 +196,7 @@ class MeshEnv(gym.Env):
     def _create(self, z: np.ndarray):
         n = len(self.front)
         i = self.ref
-        f = self._xy(self.front)
+        f = self._fx()
         v0 = f[i]
         frame, aR, aL = wedge(f, i, self._region())
         r = (float(z[0]) + 1.0) / 2.0 * self.alpha * self.L
@@ -183,6 +208,7 @@ class MeshEnv(gym.Env):
             return None
         new = len(self.points)
         self.points.append(p)
+        self._moved += 1  # a new node (the expert may undo it and place another at this index)
         self.valence.append(0)
         self.front[i] = new
         return ids + [new], new
@@ -194,8 +220,9 @@ class MeshEnv(gym.Env):
     def _repair(self) -> bool:
         """Expansion of reflex generated vertices, constrained Laplacian, integrity check."""
         snap = self._snapshot()
+        self._moved += 1
         n = len(self.front)
-        f = self._xy(self.front)
+        f = self._fx()
         ang = interior_angles(f)
         shapely.prepare(self.domain)
         for k in range(n):  # stage 1: push generated reflex vertices toward their neighbours
@@ -223,14 +250,16 @@ class MeshEnv(gym.Env):
                 cand = self.points[node] + 0.3 * (mean - self.points[node])
                 if self.domain.contains(shapely.Point(cand)):
                     self.points[node] = cand
+        self._moved += 1  # the nodes moved in place: the cached front is stale
         # stage 3: integrity
-        ring = shapely.LinearRing(self._xy(self.front))
+        ring = shapely.LinearRing(self._fx())
         qs = np.array(self.quads, dtype=np.int64).reshape(-1, 4)
-        ok = ring.is_simple and abs(signed_area(self._xy(self.front))) > 1e-12 * self.area0
+        ok = ring.is_simple and abs(signed_area(self._fx())) > 1e-12 * self.area0
         if ok and len(qs):
             ok = scaled_jacobian(np.array(self.points), qs).min() > 0
         if not ok:
             self.points, self.front = snap
+        self._moved += 1
         return bool(ok)
 
     # -- step -------------------------------------------------------------------------------
@@ -256,9 +285,9 @@ class MeshEnv(gym.Env):
         r = R.step_reward(eta_e, self._eta_b(ids), self._speed(q), R.valence_penalty([self.valence[v] for v in ids]))
         terminated = False
         if len(self.front) == 4:
-            if not self._valid(self._xy(self.front)):
+            if not self._valid(self._fx()):
                 self._repair()  # the last four may only need their generated nodes relaxed
-            if self._valid(self._xy(self.front)):
+            if self._valid(self._fx()):
                 self.quads.append(list(self.front))
                 self.front = []
                 r += self.r_finish
@@ -305,12 +334,12 @@ class MeshEnv(gym.Env):
         n = len(self.front)
         if n < 3:
             return 1.0
-        f = self._xy(self.front)
+        f = self._fx()
         ang = interior_angles(f)
         ends = [k for k, v in enumerate(self.front) if v in (ids[0], ids[-1])]
         k0 = ends[0] if ends else 0
         near = [(k0 + d) % n for d in (-1, 0, 1, 2)]
-        le = np.linalg.norm(np.roll(f, -1, axis=0) - f, axis=1)
+        le = np.linalg.norm(roll(f, -1, axis=0) - f, axis=1)
         nb = [(k0 - 1) % n, (k0 + 1) % n]
         l_local = 0.5 * (le[k0] + le[(k0 - 1) % n])
         rho = R.narrowness_ratio(f, k0, nb, l_local)

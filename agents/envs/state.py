@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
+from agents.geometry.loops import roll
+
 __all__ = ["N_NEIGH", "N_FAN", "BETA", "STATE_DIM", "local_frame", "wedge", "observe"]
 
 N_NEIGH = 3
@@ -67,7 +69,7 @@ def _polar(frame: np.ndarray, v0: np.ndarray, p: np.ndarray, l_scale: float) -> 
 def _ray_hit(v0, direction, front, skip, l_scale):
     """Distance along a ray from v0 to the first front edge it meets (edges in ``skip`` aside)."""
     a = front
-    b = np.roll(front, -1, axis=0)
+    b = roll(front, -1, axis=0)
     e = b - a
     w = a - v0
     den = direction[0] * e[:, 1] - direction[1] * e[:, 0]

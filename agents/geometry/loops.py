@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
+    "roll",
     "signed_area",
     "oriented",
     "interior_angles",
@@ -18,6 +19,20 @@ __all__ = [
 ]
 
 
+def roll(a: np.ndarray, shift: int, axis: int = 0) -> np.ndarray:
+    """``np.roll(a, shift, axis)`` by two slices and a concatenation: the same array, several
+    times cheaper on the small arrays of the meshing loop (np.roll is its most called function)."""
+    n = a.shape[axis]
+    s = shift % n if n else 0
+    if s == 0:
+        return a.copy()
+    head = [slice(None)] * a.ndim
+    tail = [slice(None)] * a.ndim
+    head[axis] = slice(n - s, None)
+    tail[axis] = slice(0, n - s)
+    return np.concatenate((a[tuple(head)], a[tuple(tail)]), axis=axis)
+
+
 def signed_area(loop: np.ndarray) -> float:
     """Shoelace area of a closed polygon: positive when counter-clockwise.
 
@@ -25,7 +40,7 @@ def signed_area(loop: np.ndarray) -> float:
         loop: ``(n, 2)`` float points, not closed.
     """
     x, y = loop[:, 0], loop[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+    return 0.5 * float(np.dot(x, roll(y, -1)) - np.dot(roll(x, -1), y))
 
 
 def oriented(loop: np.ndarray, ccw: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -38,7 +53,7 @@ def oriented(loop: np.ndarray, ccw: bool) -> tuple[np.ndarray, np.ndarray]:
 
 def edge_lengths(loop: np.ndarray) -> np.ndarray:
     """``(n,)`` length of edge i -> i+1 (cyclic)."""
-    return np.linalg.norm(np.roll(loop, -1, axis=0) - loop, axis=1)
+    return np.linalg.norm(roll(loop, -1, axis=0) - loop, axis=1)
 
 
 def interior_angles(loop: np.ndarray, ccw: bool = True) -> np.ndarray:
@@ -47,8 +62,8 @@ def interior_angles(loop: np.ndarray, ccw: bool = True) -> np.ndarray:
     The region lies to the left of a counter-clockwise loop (``ccw=True``) and to the right of a
     clockwise hole loop (``ccw=False``): the angle is measured on the region's side.
     """
-    prev = np.roll(loop, 1, axis=0) - loop
-    nxt = np.roll(loop, -1, axis=0) - loop
+    prev = roll(loop, 1, axis=0) - loop
+    nxt = roll(loop, -1, axis=0) - loop
     # angle swept from the next edge to the previous edge, counter-clockwise
     ang = np.arctan2(
         nxt[:, 0] * prev[:, 1] - nxt[:, 1] * prev[:, 0], (nxt * prev).sum(axis=1)

@@ -7,6 +7,8 @@ from collections.abc import Sequence
 import numpy as np
 import shapely
 
+from agents.geometry.loops import roll
+
 __all__ = [
     "orient2d",
     "segments_intersect",
@@ -74,7 +76,7 @@ def self_intersections(loop: np.ndarray) -> np.ndarray:
     loops of many thousand points.
     """
     n = len(loop)
-    a, b = loop, np.roll(loop, -1, axis=0)
+    a, b = loop, roll(loop, -1, axis=0)
     segs = shapely.linestrings(np.stack([a, b], axis=1))
     tree = shapely.STRtree(segs)
     i, j = tree.query(segs, predicate="intersects")
@@ -115,8 +117,8 @@ def points_in_region(
 def quad_is_convex(quad: np.ndarray, tol: float = 0.0) -> bool | np.ndarray:
     """Strict convexity of counter-clockwise quads ``(..., 4, 2)``: every corner turns left."""
     a = quad
-    b = np.roll(quad, -1, axis=-2)
-    c = np.roll(quad, -2, axis=-2)
+    b = roll(quad, -1, axis=-2)
+    c = roll(quad, -2, axis=-2)
     turn = orient2d(a, b, c)
     out = np.all(turn > tol, axis=-1)
     return bool(out) if out.ndim == 0 else out
@@ -144,7 +146,7 @@ def quad_is_valid(
         return False
     if edges is not None and len(edges[0]):
         a = quad[:, None, :]
-        b = np.roll(quad, -1, axis=0)[:, None, :]
+        b = roll(quad, -1, axis=0)[:, None, :]
         if np.any(segments_intersect(a, b, edges[0][None], edges[1][None], proper=True)):
             return False
     return True

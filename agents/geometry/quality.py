@@ -11,13 +11,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from agents.geometry.loops import roll
+
 __all__ = ["corner_jacobians", "scaled_jacobian", "scaled_jacobian_3d", "quality_summary"]
 
 
 def _corner_vectors(points: np.ndarray, quads: np.ndarray):
     p = points[quads]  # (m, 4, d)
-    e1 = np.roll(p, -1, axis=1) - p
-    e2 = np.roll(p, 1, axis=1) - p
+    e1 = roll(p, -1, axis=1) - p
+    e2 = roll(p, 1, axis=1) - p
     return e1, e2
 
 

@@ -189,3 +189,13 @@ def test_triangulation_keeps_boundary_and_area(n, h):
     for lp in loops:
         for a_, b_ in zip(lp, np.roll(lp, -1)):
             assert tuple(sorted((a_, b_))) in e
+
+
+def test_roll_is_numpy_roll():
+    from agents.geometry.loops import roll
+
+    rng = np.random.default_rng(0)
+    for shape, axis in [((7, 2), 0), ((5, 4, 2), 1), ((9,), 0), ((1, 2), 0)]:
+        a = rng.normal(size=shape)
+        for s in (-2, -1, 0, 1, 2, 5):
+            np.testing.assert_array_equal(roll(a, s, axis), np.roll(a, s, axis=axis))
