@@ -2,10 +2,11 @@
 
 A region mesher takes boundary nodes and loops (outer counter-clockwise, holes clockwise, even
 node total) and returns ``(points, quads)`` with the boundary nodes first and unchanged.
-``"agent"`` is the trained P-SAC mesher (``agents/weights/mesher.pt``) on simply connected
-regions, ``"expert"`` the rule-based advancing front, ``"fallback"`` the always-last
-partition-and-template mesher. ``"auto"`` tries :data:`AUTO_ORDER` per block and keeps the first
-result whose minimum scaled Jacobian reaches :data:`AUTO_ACCEPT` (else the best one found).
+``"mapped"`` is a transfinite grid for matching four-sided patches, ``"agent"`` the trained
+P-SAC mesher (``agents/weights/mesher.pt``) on simply connected regions, ``"expert"`` the
+rule-based advancing front, ``"fallback"`` the always-last partition-and-template mesher.
+``"auto"`` tries :data:`AUTO_ORDER` per block (see :func:`run_methods_many` for which result it
+keeps).
 """
 
 from __future__ import annotations
