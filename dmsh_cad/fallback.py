@@ -469,6 +469,11 @@ def mesh_region(
             return points.copy(), q[None].copy()
     if len(loops) == 1 and (mapped := _mapped(points, loops[0])) is not None:
         return mapped
+    if len(loops) == 1:
+        from .templates import ogrid
+
+        if (grid := ogrid(points, loops[0])) is not None:
+            return grid
     # a convex corner of angle theta caps the quality of the quad covering it at sin(theta)
     ang = np.concatenate([interior_angles(points[lp]) for lp in loops])
     good_enough = min(0.2, 0.8 * float(np.sin(np.clip(ang, 1e-3, np.pi / 2)).min()))

@@ -106,14 +106,18 @@ def mesh_region_agent(points: np.ndarray, loops: Sequence[np.ndarray]) -> tuple[
 
 
 def mesh_region_mapped(points: np.ndarray, loops: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """A transfinite grid, for a single loop of four corners whose opposite sides have equal node
-    counts (box faces, cylinder sides, thread strips): the structured answer, as Gmsh's
-    transfinite meshing gives it."""
+    """A structured grid: transfinite for a single loop of four corners whose opposite sides
+    have equal node counts (box faces, cylinder sides, thread strips), as Gmsh's transfinite
+    meshing gives it; an O-grid for a single smooth loop without corners (hole bottoms, caps,
+    slots; :func:`dmsh_cad.templates.ogrid`)."""
     from .fallback import _mapped
+    from .templates import ogrid
 
-    if len(loops) != 1 or (out := _mapped(points, np.asarray(loops[0]))) is None:
-        raise MeshingError("not a four-sided patch with matching opposite sides")
-    return out
+    if len(loops) == 1:
+        loop = np.asarray(loops[0])
+        if (out := _mapped(points, loop)) is not None or (out := ogrid(points, loop)) is not None:
+            return out
+    raise MeshingError("not a four-sided patch with matching opposite sides, nor a smooth loop for an O-grid")
 
 
 #: method name -> region mesher

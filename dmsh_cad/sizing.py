@@ -6,7 +6,7 @@ import numpy as np
 
 from occ_bridge.model import BRepModel
 
-__all__ = ["default_size", "edge_segments"]
+__all__ = ["default_size", "edge_segments", "match_strip_sides", "wire_minimum"]
 
 
 def default_size(model: BRepModel) -> float:
@@ -108,7 +108,32 @@ def edge_segments(
         seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
         hm = np.maximum(0.5 * (hs[e][1:] + hs[e][:-1]), min_size)
         out[e] = max(1, int(np.ceil((seg / hm).sum() - 1e-6)))
-    return out
+    return wire_minimum(model, out)
+
+
+def wire_minimum(model: BRepModel, n: np.ndarray, least: int = 4) -> np.ndarray:
+    """Counts with every closed edge cut in at least 3 and every wire holding at least ``least``
+    boundary nodes (a seam counts twice), the longest edges of a short wire refined first.
+
+    A tiny circle (a fillet run down to a point, a revolved profile closing near its axis) would
+    otherwise get one segment from ``min_size`` and its wire two nodes: no polygon.
+    """
+    n = np.array(n, dtype=np.int64)
+    for e in model.edges:
+        if not e.degenerate and e.vertices[0] == e.vertices[1]:
+            n[e.index] = max(n[e.index], 3)
+    for f in model.faces:
+        for w in f.wires:
+            es = [ei for ei, _ in w if not model.edges[ei].degenerate]
+            if not es:
+                continue
+            total = lambda: sum(int(n[ei]) for ei in es)  # noqa: E731 - seams are listed twice
+            uniq = sorted(set(es), key=lambda ei: -model.edges[ei].length / max(n[ei], 1))
+            k = 0
+            while total() < least:
+                n[uniq[k % len(uniq)]] += 1
+                k += 1
+    return n
 
 
 def match_strip_sides(model: BRepModel, n: np.ndarray, *, width_factor: float = 2.0):

@@ -20,10 +20,11 @@ import occ_bridge as ob
 from agents.geometry.loops import loop_defects, signed_area
 
 from .errors import GeometryError, MeshingError, OptionError
+from .frames import PolarFrame, closed_face_quads, is_closed_face
 from .mesh import QuadMesh
 from .parity import fix_parity
 from .planar import AUTO_ACCEPT, AUTO_ORDER, METHOD_NAMES, METHODS, Method, run_methods_many
-from .sizing import default_size, edge_segments, match_strip_sides
+from .sizing import default_size, edge_segments, match_strip_sides, wire_minimum
 
 __all__ = ["mesh_step", "mesh_shape", "mesh_model"]
 
@@ -89,7 +90,7 @@ def mesh_model(
         size = default_size(model)
     if not (np.isfinite(size) and size > 0):
         raise OptionError(f"size must be a positive number, got {size!r}")
-    n = fix_parity(model, edge_segments(model, size) if counts is None else np.asarray(counts))
+    n = fix_parity(model, edge_segments(model, size) if counts is None else wire_minimum(model, counts))
     n, matched = match_strip_sides(model, n)
     if matched:
         n = fix_parity(model, n, frozen=matched)
@@ -119,11 +120,19 @@ def mesh_model(
 
     # per face: UV loops in a metric-scaled frame, or, for a face with a pole or an apex (a
     # degenerate edge), its 3D boundary projected on the plane across its mean normal
-    jobs, frames = [], {}
+    jobs, frames, closed = [], {}, []
     for f in model.faces:
+        if is_closed_face(model, f.index):
+            closed.append(f.index)  # a whole sphere: meshed in 3D below
+            continue
         loops = ob.face_uv_loops(model, f.index, params)
         flat = any(model.edges[ei].degenerate for w in f.wires for ei, _ in w)
-        if flat:
+        polar = _wrap(lambda f=f, loops=loops: PolarFrame.for_face(model, f.index, loops)) if flat else None
+        if polar is not None:
+            loops = [(uv, ks) for _, ks, uv in polar.loops_2d(loops)]
+            frames[f.index] = ("polar", polar, None, loops)
+            to2d = lambda uv, ks, pf=polar: pf.to_xy(uv)  # noqa: E731
+        elif flat:
             loops = _without_seams(model, loops)
             frame = _plane_frame(_wrap(lambda f=f: ob.face_mean_normal(model, f.index)))
             xyz_b = edge_xyz[[gid(k) for _, ks in loops for k in ks]]
@@ -192,6 +201,18 @@ def mesh_model(
             def lift(c, face=face):
                 return ob.uv_to_xyz(model, face, c), ob.surface_normals(model, face, c)
 
+        elif kind == "polar":
+            pf = a
+            q = quads[:, ::-1] if model.faces[face].reversed != (pf.orient < 0) else quads
+            c2 = xy.copy()
+            uv_i = pf.to_uv(xy[nb:])
+            xyz = np.concatenate([xyz_b, ob.uv_to_xyz(model, face, uv_i)])
+            nrm = ob.surface_normals(model, face, np.concatenate([uv_b, uv_i]))
+
+            def lift(c, face=face, pf=pf):
+                uv = pf.to_uv(c)
+                return ob.uv_to_xyz(model, face, uv), ob.surface_normals(model, face, uv)
+
         else:
             q = quads  # the plane frame of a flattened face already faces outward
             bgids = [gid(k) for k in keys]
@@ -210,10 +231,40 @@ def mesh_model(
                 return x, ob.surface_normals(model, face, uv)
 
         _repair_3d(q, c2, xyz, nrm, movable, lift)
-        return q, xyz, nrm, nb, keys
+        # at a pole or apex the surface has no normal: each quad there is judged along the
+        # surface normal at its own centre instead
+        poles = {model.edges[ei].vertices[0] for w in model.faces[face].wires for ei, _ in w if model.edges[ei].degenerate}
+        at_pole = [i for i, k in enumerate(keys) if gid(k) in poles] + list(pinned)
+        corner_n = nrm[q]
+        if at_pole:
+            hit = np.isin(q, at_pole)
+            rows = np.flatnonzero(hit.any(axis=1))
+            _, cn = lift(c2[q[rows]].mean(axis=1))
+            r_pos, c_idx = np.nonzero(hit[rows])
+            corner_n[rows[r_pos], c_idx] = cn[r_pos]
+        return q, xyz, corner_n, nb, keys
 
     jobs_by_face = {job[0]: job for job in jobs}
+    for face in closed:
+        tc = time.perf_counter()
+        xyz, q, nrm, _ = _wrap(lambda face=face: closed_face_quads(model, face, size))
+        sj = _sj3(xyz, nrm, q)
+        block = {"method": "cubed-sphere", "steps": 0, "boundary_nodes": 0,
+                 "min_quality": float(sj.min()), "mean_quality": float(sj.mean()),
+                 "seconds": time.perf_counter() - tc, "tried": []}
+        results.append((face, None, (q, xyz, nrm), block))
     for face, xy, quads, block in results:
+        if block.get("method") == "cubed-sphere":
+            (q, xyz, nrm), nb, keys = quads, 0, []
+            q3 = block["min_quality"]
+            block = dict(block, min_quality_3d=q3)
+            interior_xyz.append(xyz)
+            all_quads.append(q + next_id)
+            next_id += len(xyz)
+            all_normals.append(nrm[q])
+            all_fids.append(np.full(len(q), face, dtype=np.int64))
+            blocks.append(dict(block, face=face))
+            continue
         if xy is None:
             raise MeshingError(f"face {face} could not be meshed: {block['error']}")
         q, xyz, nrm, nb, keys = to_3d(face, xy, quads)
@@ -237,7 +288,7 @@ def mesh_model(
         local_to_global[nb:] = np.arange(next_id, next_id + len(xyz) - nb)
         next_id += len(xyz) - nb
         all_quads.append(local_to_global[q])
-        all_normals.append(nrm[q])
+        all_normals.append(nrm)
         all_fids.append(np.full(len(q), face, dtype=np.int64))
         block = dict(block, face=face)
         blocks.append(block)
@@ -262,6 +313,14 @@ def mesh_model(
         },
     )
     timings["assemble"] = time.perf_counter() - t
+    # a mesh with a folded quad is not handed back as if it were fine
+    bad = np.unique(mesh.face_ids[mesh.scaled_jacobian() <= 0])
+    if len(bad):
+        names = ", ".join(f"{int(k)} ({model.faces[int(k)].surface})" for k in bad[:8])
+        raise MeshingError(
+            f"{len(bad)} face(s) have inverted quads once on their surface: {names}"
+            f"{' ...' if len(bad) > 8 else ''} (no planar frame of theirs maps onto the surface without folding)"
+        )
     mesh.info["timings"] = timings
     mesh.info["seconds"] = time.perf_counter() - t0
     return mesh

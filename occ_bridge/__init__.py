@@ -6,6 +6,7 @@ the functions, so importing this package is cheap.
 
 from ._occ import (
     OccError,
+    cast_to_face,
     extract_model,
     face_mean_normal,
     face_uv_loops,
@@ -21,6 +22,7 @@ from .model import BRepModel, EdgeData, FaceData
 
 __all__ = [
     "OccError",
+    "cast_to_face",
     "BRepModel",
     "EdgeData",
     "FaceData",

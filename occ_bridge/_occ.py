@@ -422,3 +422,46 @@ def lift_to_face(
             xyz[i] = (pt.X(), pt.Y(), pt.Z())
             uv[i] = (uu, vv)
     return xyz, uv
+
+
+def cast_to_face(
+    model: BRepModel, face: int, origin: np.ndarray, dirs: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cast rays from ``origin`` along unit ``dirs`` ``(k, 3)`` onto a face.
+
+    Returns:
+        ``(xyz, uv)``: the nearest hit in front of the origin on each ray, or where a ray
+        misses, the surface point nearest to the ray at the face's mean distance.
+    """
+    from OCP.BRep import BRep_Tool
+    from OCP.gp import gp_Dir, gp_Lin, gp_Pnt
+    from OCP.IntCurvesFace import IntCurvesFace_Intersector
+    from OCP.ShapeAnalysis import ShapeAnalysis_Surface
+
+    ff = model.handles["faces"][face]
+    inter = IntCurvesFace_Intersector(ff, 1e-7)
+    sas = ShapeAnalysis_Surface(BRep_Tool.Surface_s(ff))
+    o = gp_Pnt(*map(float, origin))
+    xyz = np.full((len(dirs), 3), np.nan)
+    uv = np.full((len(dirs), 2), np.nan)
+    for i, d in enumerate(dirs):
+        try:
+            inter.Perform(gp_Lin(o, gp_Dir(*map(float, d))), 0.0, 1e300)
+            done = inter.IsDone()
+        except Exception:  # OCP raises Standard_Failure subclasses
+            done = False
+        if done and inter.NbPnt():
+            k = min(range(1, inter.NbPnt() + 1), key=inter.WParameter)
+            p = inter.Pnt(k)
+            xyz[i] = (p.X(), p.Y(), p.Z())
+            uv[i] = (inter.UParameter(k), inter.VParameter(k))
+    miss = np.flatnonzero(np.isnan(xyz[:, 0]))
+    if len(miss):
+        hit = ~np.isnan(xyz[:, 0])
+        r = float(np.linalg.norm(xyz[hit] - origin, axis=1).mean()) if hit.any() else model.diagonal / 2
+        for i in miss:
+            q = sas.ValueOfUV(gp_Pnt(*map(float, origin + r * dirs[i])), 1e-7)
+            s = sas.Value(q.X(), q.Y())
+            xyz[i] = (s.X(), s.Y(), s.Z())
+            uv[i] = (q.X(), q.Y())
+    return xyz, uv

@@ -96,8 +96,28 @@ def test_bad_step_input(tmp_path):
     junk.write_text("not a step")
     with pytest.raises(dmsh_cad.GeometryError):
         mesh_step(junk)
-    with pytest.raises(dmsh_cad.GeometryError, match="sphere"):
-        mesh_shape(cq.Workplane().sphere(1))  # one face, two poles: not flattenable yet
+
+
+def test_whole_sphere_is_a_cubed_sphere_on_the_surface():
+    mesh = mesh_shape(cq.Workplane().sphere(2.0), workers=1)
+    closed_ok(mesh)
+    assert [b["method"] for b in mesh.info["blocks"]] == ["cubed-sphere"]
+    np.testing.assert_allclose(np.linalg.norm(mesh.points, axis=1), 2.0, atol=1e-6)
+    assert mesh.quality()["min"] > 0.8  # three quads of ~120 degrees at the cube's corners
+    p = mesh.points[mesh.quads]
+    n = np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 1])
+    assert np.all((n * p.mean(axis=1)).sum(1) > 0)  # outward
+
+
+def test_tiny_closed_edges_still_make_polygons():
+    # a pin of radius 0.01 on a 20 mm block: its circles would get one segment from min_size
+    shape = cq.Workplane().box(20, 20, 5).faces(">Z").workplane().circle(0.01).extrude(1)
+    m = ob.extract_model(ob.load_shape(shape))
+    n = edge_segments(m, 1.0)
+    for f in m.faces:
+        for w in f.wires:
+            assert sum(n[ei] for ei, _ in w if not m.edges[ei].degenerate) >= 4
+    closed_ok(mesh_shape(shape, workers=1))
 
 
 @pytest.mark.parametrize(
@@ -109,8 +129,35 @@ def test_bad_step_input(tmp_path):
     ],
     ids=["cone-apex", "drilled-blind-hole", "hemisphere"],
 )
-def test_poles_and_apexes_are_flattened(make):
-    closed_ok(mesh_shape(make(), workers=1))
+def test_poles_and_apexes_are_meshed_in_a_polar_frame(make):
+    mesh = mesh_shape(make(), workers=1)
+    closed_ok(mesh)
+    assert mesh.quality()["min"] > 0.4
+
+
+def test_polar_frame_is_isometric_on_a_cone():
+    from dmsh_cad.frames import PolarFrame
+
+    m = ob.extract_model(ob.load_shape(cq.Solid.makeCone(2, 0, 3)))
+    face = next(f.index for f in m.faces if f.surface == "cone")
+    params = {e.index: ob.sample_edge(m, e.index, 16)[0] for e in m.edges}
+    loops = ob.face_uv_loops(m, face, params)
+    pf = PolarFrame.for_face(m, face, loops)
+    assert pf is not None
+    s = 2 / np.hypot(2, 3)  # sine of the half angle: the developed cone is a sector of 2 pi s
+    assert pf.theta == pytest.approx(2 * np.pi * s, rel=1e-3)
+    rng = np.random.default_rng(0)
+    b = m.faces[face].uv_bounds
+    uv = np.c_[rng.uniform(b[0] + 0.1, b[1] - 0.1, 50), rng.uniform(b[2], b[3], 50)]
+    xy = pf.to_xy(uv)
+    np.testing.assert_allclose(pf.to_uv(xy), uv, atol=1e-6)
+    # distances in the frame are 3D distances (a developable surface, developed)
+    i, j = rng.integers(0, 50, (2, 200))
+    near = np.linalg.norm(uv[i] - uv[j], axis=1) < 0.3
+    d2 = np.linalg.norm(xy[i] - xy[j], axis=1)[near]
+    x3 = ob.uv_to_xyz(m, face, uv)
+    d3 = np.linalg.norm(x3[i] - x3[j], axis=1)[near]
+    np.testing.assert_allclose(d2, d3, rtol=0.02)
 
 
 def test_cli_on_step(tmp_path):

@@ -1,0 +1,223 @@
+"""Planar frames for faces whose UV rectangle is a bad place to mesh in, and the closed faces
+that have no boundary at all.
+
+* :class:`PolarFrame` — a periodic face with one pole or apex (a dome, a cone's tip, a
+  revolved profile that closes on its axis, a drill point). In UV the pole is a whole side of
+  the rectangle; seen along the axis (the old "flat" frame) a steep dome is squashed at its rim.
+  The polar frame is conformal for surfaces of revolution: with ``rho`` the arc length from the
+  pole along the profile and ``C(rho)`` the circumference there, a point goes to
+  ``r (cos phi, sin phi)`` with ``phi = Theta (u - u0) / P`` and
+  ``d ln r / d rho = Theta / C(rho)``. Angles are kept everywhere but at the pole, where they
+  are multiplied by ``2 pi s / Theta`` (``s = C / (2 pi rho)`` at the pole: ``sin`` of a cone's
+  half angle, 1 for a sphere). The face becomes a sector of angle ``Theta = min(2 pi s,
+  3 pi / 2)``: the seam's two sides are its straight sides (same node ids, so the mesh closes
+  across them) and the pole is its corner. A cone's tip is then meshed isometrically; a sphere's
+  pole gets three quads of 120 degrees.
+* :func:`closed_face_quads` — a face bounded by nothing but seams and poles (a whole sphere,
+  a closed B-spline blob): a cubed-sphere grid cast onto the surface from its centre.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import occ_bridge as ob
+from occ_bridge.model import BRepModel
+
+__all__ = ["PolarFrame", "closed_face_quads", "is_closed_face"]
+
+THETA_MAX = 1.5 * np.pi
+MAX_DISTORTION = 6.0  # largest ratio of length scales over a polar frame (else: flattened)
+
+
+def is_closed_face(model: BRepModel, face: int) -> bool:
+    """The face is a sphere topologically: its wires hold only seams and poles, and at least one
+    pole (a torus, seams only, is a periodic grid in UV instead)."""
+    uses = [model.edges[ei] for w in model.faces[face].wires for ei, _ in w]
+    return all(e.seam or e.degenerate for e in uses) and any(e.degenerate for e in uses)
+
+
+class PolarFrame:
+    """The conformal polar frame of one face (see the module docstring).
+
+    Build it with :meth:`for_face`, which returns ``None`` where the face is not a periodic face
+    with exactly one pole.
+    """
+
+    def __init__(self, model, face, axis, u0, period, v_pole, v_far, theta, v_tab, r_tab, orient):
+        self.model, self.face = model, face
+        self.axis = axis  # 0: periodic in u, pole at v = v_pole; 1: the other way round
+        self.u0, self.period = u0, period
+        self.v_pole, self.v_far = v_pole, v_far
+        self.theta = theta
+        self.v_tab, self.r_tab = v_tab, r_tab  # r increases along the table
+        self.orient = orient  # +1 when the frame keeps the (u, v) orientation
+
+    @classmethod
+    def for_face(cls, model: BRepModel, face: int, loops) -> PolarFrame | None:
+        f = model.faces[face]
+        wires_edges = [ei for w in f.wires for ei, _ in w]
+        degen = sorted({ei for ei in wires_edges if model.edges[ei].degenerate})
+        seams = {ei for ei in wires_edges if model.edges[ei].seam}
+        if len(degen) != 1 or not seams:
+            return None
+        # the pole line in UV: the degenerate edge's node and the node after it
+        pole = None
+        for uv, keys in loops:
+            for i, (ei, _) in enumerate(keys):
+                if ei == degen[0]:
+                    pole = (uv[i], uv[(i + 1) % len(uv)])
+        if pole is None:
+            return None
+        d = np.abs(pole[1] - pole[0])
+        axis = 0 if d[0] > d[1] else 1  # the pole line runs along the periodic direction
+        umin, umax, vmin, vmax = f.uv_bounds
+        lo, hi = ((umin, umax), (vmin, vmax))[axis]
+        plo, phi_ = ((vmin, vmax), (umin, umax))[axis]
+        period = hi - lo
+        v_pole = float(pole[0][1 - axis])
+        v_far = phi_ if abs(v_pole - plo) < abs(v_pole - phi_) else plo
+        if period <= 0 or v_far == v_pole:
+            return None
+        # tables along the profile, dense near the pole
+        t = np.linspace(0.0, 1.0, 241)[1:] ** 2
+        v = v_pole + (v_far - v_pole) * t
+        us = lo + period * (np.arange(8) + 0.5) / 8
+        P = np.array([[uu, vv] for vv in v for uu in us]) if axis == 0 else np.array([[vv, uu] for vv in v for uu in us])
+        G = ob.surface_metric(model, face, P).reshape(len(v), len(us), 2, 2)
+        g_along = np.sqrt(np.maximum(G[..., 1 - axis, 1 - axis], 0)).mean(axis=1)
+        g_around = np.sqrt(np.maximum(G[..., axis, axis], 0)).mean(axis=1)
+        dv = np.abs(np.diff(np.r_[v_pole, v]))
+        ga = np.r_[g_along[0], g_along]
+        rho = np.cumsum(0.5 * (ga[1:] + ga[:-1]) * dv)
+        C = period * g_around
+        if not (np.all(np.isfinite(rho)) and rho[-1] > 0 and C[-1] > 0):
+            return None
+        k = min(4, len(rho) - 1)
+        s = float(C[k] / (2 * np.pi * rho[k])) if rho[k] > 0 else 1.0
+        if not (0.01 < s < 2.0):
+            return None
+        theta = float(min(2 * np.pi * s, THETA_MAX))
+        # ln r from the far end down, r(far) = C(far) / theta (lengths about right there)
+        inv = theta / np.maximum(C, 1e-300)
+        seg = 0.5 * (inv[1:] + inv[:-1]) * np.diff(rho)
+        lnr = np.log(C[-1] / theta) - np.r_[np.cumsum(seg[::-1])[::-1], 0.0]
+        r = np.exp(lnr)
+        if not np.all(np.diff(r) > 0):
+            return None
+        # a conformal map shrinks lengths by exp(-theta * int drho / C): where the far end is
+        # itself almost a pole (a profile that nearly closes again) that is no frame to mesh in
+        lam = r * theta / np.maximum(C, 1e-300)
+        far = rho >= 0.05 * rho[-1]
+        if lam[far].max() > MAX_DISTORTION * lam[far].min():
+            return None
+        # below the table's first row: r ~ rho ** (theta / (2 pi s)), r = 0 at the pole
+        v_tab = np.r_[v_pole, v]
+        r_tab = np.r_[0.0, r]
+        frame = cls(model, face, axis, lo, period, v_pole, v_far, theta, v_tab, r_tab, 1)
+        uv_all = np.concatenate([uv for uv, _ in loops])
+        xy = frame.to_xy(uv_all)
+        # orientation: the signed area of the outer loop in both frames
+        a_uv = _area(loops[0][0])
+        a_xy = _area(xy[: len(loops[0][0])])
+        frame.orient = 1 if (a_uv > 0) == (a_xy > 0) else -1
+        return frame
+
+    def _order(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        uv = np.atleast_2d(uv)
+        return (uv[:, 0], uv[:, 1]) if self.axis == 0 else (uv[:, 1], uv[:, 0])
+
+    def _r_of_v(self, v: np.ndarray) -> np.ndarray:
+        if self.v_far > self.v_pole:
+            return np.interp(v, self.v_tab, self.r_tab)
+        return np.interp(-v, -self.v_tab, self.r_tab)
+
+    def to_xy(self, uv: np.ndarray) -> np.ndarray:
+        u, v = self._order(uv)
+        r = self._r_of_v(v)
+        phi = self.theta * np.clip((u - self.u0) / self.period, 0.0, 1.0)
+        return np.column_stack([r * np.cos(phi), r * np.sin(phi)])
+
+    def to_uv(self, xy: np.ndarray) -> np.ndarray:
+        xy = np.atleast_2d(xy)
+        r = np.hypot(xy[:, 0], xy[:, 1])
+        phi = np.arctan2(xy[:, 1], xy[:, 0])
+        phi = np.where(phi < -0.25 * np.pi, phi + 2 * np.pi, phi)  # the sector spans [0, theta]
+        u = self.u0 + self.period * np.clip(phi / self.theta, 0.0, 1.0)
+        v = np.interp(r, self.r_tab, self.v_tab)
+        return np.column_stack([u, v]) if self.axis == 0 else np.column_stack([v, u])
+
+    def loops_2d(self, loops):
+        """The face's loops in the frame, without the degenerate edge's node (the pole is the
+        seam's end node already): ``[(xy, keys), ...]``."""
+        out = []
+        for uv, keys in loops:
+            keep = [i for i, (ei, _) in enumerate(keys) if not self.model.edges[ei].degenerate]
+            out.append((self.to_xy(uv[keep]), [keys[i] for i in keep], uv[keep]))
+        return out
+
+
+def _area(p: np.ndarray) -> float:
+    x, y = p[:, 0], p[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def closed_face_quads(model: BRepModel, face: int, size: float):
+    """A cubed-sphere quad grid on a face with no boundary.
+
+    Directions of an equiangular cube grid (``k x k`` per cube side, nodes shared along the
+    cube's edges) are cast from the face's centre onto the surface; ``k`` gives edges of about
+    ``size`` (at least 4 per side, so 22.5 degrees or less per segment on a sphere).
+
+    Returns:
+        ``(xyz, quads, normals, uv)`` with quads counter-clockwise seen from outside.
+    """
+    umin, umax, vmin, vmax = model.faces[face].uv_bounds
+    g = np.linspace(0.05, 0.95, 9)
+    U, V = np.meshgrid(umin + (umax - umin) * g, vmin + (vmax - vmin) * g)
+    probe = ob.uv_to_xyz(model, face, np.c_[U.ravel(), V.ravel()])
+    centre = 0.5 * (probe.min(axis=0) + probe.max(axis=0))
+    radius = float(np.linalg.norm(probe - centre, axis=1).mean())
+    k = int(max(4, np.ceil(0.5 * np.pi * radius / size)))
+    dirs, quads = _cube_grid(k)
+    xyz, uv = ob.cast_to_face(model, face, centre, dirs)
+    nrm = ob.surface_normals(model, face, uv)
+    # orient every quad with the face's outward normal
+    p = xyz[quads]
+    qn = np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 1])
+    if float(np.einsum("ij,ij->", qn, nrm[quads].mean(axis=1))) < 0:
+        quads = quads[:, ::-1].copy()
+    return xyz, quads, nrm, uv
+
+
+def _cube_grid(k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unit directions and quads of an equiangular cubed sphere, ``6 k^2`` quads, nodes shared
+    by integer lattice position on the cube's surface."""
+    ids: dict[tuple[int, int, int], int] = {}
+    pts: list[tuple[int, int, int]] = []
+
+    def node(ijk):
+        if ijk not in ids:
+            ids[ijk] = len(pts)
+            pts.append(ijk)
+        return ids[ijk]
+
+    quads = []
+    for ax in range(3):
+        for side in (0, k):
+            a1, a2 = (ax + 1) % 3, (ax + 2) % 3
+            for i in range(k):
+                for j in range(k):
+                    cell = []
+                    for di, dj in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                        c = [0, 0, 0]
+                        c[ax], c[a1], c[a2] = side, i + di, j + dj
+                        cell.append(node(tuple(c)))
+                    quads.append(cell if side == k else cell[::-1])
+    lattice = np.array(pts, dtype=float)
+    cube = np.tan(0.5 * np.pi * (lattice / k - 0.5))  # equiangular: tan of -45..45 degrees
+    # the coordinate on the cube's side stays at +-1
+    cube[lattice == 0] = -1.0
+    cube[lattice == k] = 1.0
+    dirs = cube / np.linalg.norm(cube, axis=1)[:, None]
+    return dirs, np.array(quads, dtype=np.int64)
