@@ -24,7 +24,7 @@ import numpy as np
 import occ_bridge as ob
 from occ_bridge.model import BRepModel
 
-__all__ = ["PolarFrame", "closed_face_quads", "is_closed_face"]
+__all__ = ["PolarFrame", "closed_face_quads", "is_closed_face", "split_at_poles"]
 
 THETA_MAX = 1.5 * np.pi
 MAX_DISTORTION = 6.0  # largest ratio of length scales over a polar frame (else: flattened)
@@ -61,22 +61,17 @@ class PolarFrame:
         seams = {ei for ei in wires_edges if model.edges[ei].seam}
         if len(degen) != 1 or not seams:
             return None
-        # the pole line in UV: the degenerate edge's node and the node after it
-        pole = None
-        for uv, keys in loops:
-            for i, (ei, _) in enumerate(keys):
-                if ei == degen[0]:
-                    pole = (uv[i], uv[(i + 1) % len(uv)])
-        if pole is None:
+        info = _pole_line(model, face, loops, degen[0])
+        if info is None:
             return None
-        d = np.abs(pole[1] - pole[0])
-        axis = 0 if d[0] > d[1] else 1  # the pole line runs along the periodic direction
-        umin, umax, vmin, vmax = f.uv_bounds
-        lo, hi = ((umin, umax), (vmin, vmax))[axis]
-        plo, phi_ = ((vmin, vmax), (umin, umax))[axis]
-        period = hi - lo
-        v_pole = float(pole[0][1 - axis])
-        v_far = phi_ if abs(v_pole - plo) < abs(v_pole - phi_) else plo
+        axis, lo, period, v_pole, v_far = info
+        return cls.build(model, face, axis, lo, period, v_pole, v_far, loops[0][0])
+
+    @classmethod
+    def build(cls, model, face, axis, lo, period, v_pole, v_far, outer_uv) -> PolarFrame | None:
+        """The frame of the part of a face between its pole line ``v = v_pole`` and ``v_far``
+        (``axis`` 0: periodic in u over ``[lo, lo + period]``); ``outer_uv`` (the outer loop in
+        UV) decides the orientation. ``None`` where the map would distort lengths too much."""
         if period <= 0 or v_far == v_pole:
             return None
         # tables along the profile, dense near the pole
@@ -115,12 +110,8 @@ class PolarFrame:
         v_tab = np.r_[v_pole, v]
         r_tab = np.r_[0.0, r]
         frame = cls(model, face, axis, lo, period, v_pole, v_far, theta, v_tab, r_tab, 1)
-        uv_all = np.concatenate([uv for uv, _ in loops])
-        xy = frame.to_xy(uv_all)
         # orientation: the signed area of the outer loop in both frames
-        a_uv = _area(loops[0][0])
-        a_xy = _area(xy[: len(loops[0][0])])
-        frame.orient = 1 if (a_uv > 0) == (a_xy > 0) else -1
+        frame.orient = 1 if (_area(outer_uv) > 0) == (_area(frame.to_xy(outer_uv)) > 0) else -1
         return frame
 
     def _order(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -155,6 +146,135 @@ class PolarFrame:
             keep = [i for i, (ei, _) in enumerate(keys) if not self.model.edges[ei].degenerate]
             out.append((self.to_xy(uv[keep]), [keys[i] for i in keep], uv[keep]))
         return out
+
+
+def _pole_line(model, face, loops, edge):
+    """``(axis, lo, period, v_pole, v_far)`` of the degenerate ``edge`` of a periodic face: the
+    pole line runs along the periodic direction ``axis`` at ``v = v_pole``; ``v_far`` is the
+    face's other bound across it. ``None`` where the edge is not in the loops."""
+    pole = None
+    for uv, keys in loops:
+        for i, (ei, _) in enumerate(keys):
+            if ei == edge:
+                pole = (uv[i], uv[(i + 1) % len(uv)])
+    if pole is None:
+        return None
+    d = np.abs(pole[1] - pole[0])
+    axis = 0 if d[0] > d[1] else 1
+    umin, umax, vmin, vmax = model.faces[face].uv_bounds
+    lo, hi = ((umin, umax), (vmin, vmax))[axis]
+    plo, phi_ = ((vmin, vmax), (umin, umax))[axis]
+    v_pole = float(pole[0][1 - axis])
+    v_far = phi_ if abs(v_pole - plo) < abs(v_pole - phi_) else plo
+    return axis, lo, hi - lo, v_pole, v_far
+
+
+def split_at_poles(model: BRepModel, face: int, loops, size: float):
+    """Cut a periodic face with one or two poles into a cap around each pole and the band
+    between, along iso-lines through seam nodes.
+
+    A cap is meshed in its :class:`PolarFrame`, the band in UV like a cylinder's side; the cut
+    is a circle of new nodes (an even number, so both sides keep even totals) that only this
+    face sees. Used where one polar frame for the whole face would distort lengths too much (a
+    long revolved profile that closes on its axis) or where a face has two poles and holes (a
+    ball valve's ball, a sphere drilled across).
+
+    Returns:
+        ``(caps, band, new_nodes)`` or ``None``: ``caps`` a list of ``(frame, [(uv, keys)])``,
+        ``band`` ``[(uv, keys), ...]`` (outer loop first), ``new_nodes`` ``(k, 2)`` UV of the
+        cut nodes, named in keys as ``("v", i)``.
+    """
+    edges = model.edges
+    f = model.faces[face]
+    degen = sorted({ei for w in f.wires for ei, _ in w if edges[ei].degenerate})
+    if not degen or len(degen) > 2:
+        return None
+    loops = [(uv.copy(), list(ks)) for uv, ks in loops]
+    new_nodes: list[np.ndarray] = []
+    caps = []
+    other_v = []
+    infos = []
+    for d in degen:
+        info = _pole_line(model, face, loops, d)
+        if info is None:
+            return None
+        infos.append(info)
+    axis = infos[0][0]
+    if any(i[0] != axis for i in infos):
+        return None
+    for uv, ks in loops:
+        for p, (ei, _) in zip(uv, ks):
+            if not (edges[ei].seam or edges[ei].degenerate):
+                other_v.append(p[1 - axis])
+    if not other_v:
+        return None
+    other_v = np.array(other_v)
+    for d, (axis, lo, period, v_pole, v_far) in zip(degen, infos):
+        # the loop holding the pole, rolled so that the pole sits in its middle
+        li = next(k for k, (_, ks) in enumerate(loops) if any(ei == d for ei, _ in ks))
+        uv, ks = loops[li]
+        i_d = next(i for i, (ei, _) in enumerate(ks) if ei == d)
+        shift = len(ks) // 2 - i_d
+        uv, ks = np.roll(uv, shift, axis=0), ks[-shift:] + ks[:-shift] if shift else ks
+        i_d = len(ks) // 2
+        sgn = 1.0 if v_far > v_pole else -1.0
+        dist = lambda vv: sgn * (vv - v_pole)  # noqa: E731 - distance from the pole in v
+        nearest = float(dist(other_v).min())
+        if nearest <= 0:
+            return None
+        # the seam nodes on each side of the pole, walking away from it
+        def walk(step):
+            out, i = [], i_d + step
+            while 0 <= i < len(ks) and edges[ks[i][0]].seam:
+                out.append(i)
+                i += step
+            return out
+        fwd, back = walk(1), walk(-1)
+        # cut through a seam node present on both sides, 0.6 of the way to the nearest other node
+        # or closer, where the cap's polar frame is still good
+        va = {round(float(dist(uv[i][1 - axis])), 9): i for i in fwd}
+        vb = {round(float(dist(uv[i][1 - axis])), 9): i for i in back}
+        both = sorted(x for x in va if x in vb and 0 < x < 0.999 * nearest)
+        if not both:
+            return None
+        target = 0.6 * nearest
+        frame = None
+        for x in sorted(both, key=lambda x: abs(x - target)):
+            v_cut = v_pole + sgn * x
+            ia, ib = va[x], vb[x]
+            cap_uv_idx = list(range(i_d + 1, ia + 1))
+            # the cut circle, from the side-A node back to the side-B node (cap order)
+            u_a, u_b = uv[ia][axis], uv[ib][axis]
+            frame = PolarFrame.build(model, face, axis, lo, period, v_pole, v_cut, uv[[*cap_uv_idx, ib]])
+            if frame is not None:
+                break
+        if frame is None:
+            return None
+        C = float(np.linalg.norm(np.diff(ob.uv_to_xyz(model, face, _iso(axis, np.linspace(lo, lo + period, 33), v_cut)), axis=0), axis=1).sum())
+        k = max(4, 2 * int(round(C / size / 2)))
+        base = len(new_nodes)
+        us = u_b + (u_a - u_b) * np.arange(1, k) / k  # from side B to side A (the pole line's way)
+        new_nodes.extend(_iso(axis, us, v_cut))
+        cut_keys = [("v", base + j) for j in range(k - 1)]
+        cut_uv = _iso(axis, us, v_cut)
+        # cap: side A up from the pole to the cut, the cut back to side B, side B down
+        cap_uv = np.concatenate([uv[i_d + 1 : ia + 1], cut_uv[::-1], uv[ib:i_d]])
+        cap_keys = ks[i_d + 1 : ia + 1] + cut_keys[::-1] + ks[ib:i_d]
+        caps.append((frame, [(cap_uv, cap_keys)]))
+        # the band keeps the rest, with the cut where the pole was
+        uv = np.concatenate([uv[: ib + 1], cut_uv, uv[ia:]])
+        ks = ks[: ib + 1] + cut_keys + ks[ia:]
+        loops[li] = (uv, ks)
+    for frame, cl in caps:
+        cuv = cl[0][0]
+        frame.orient = 1 if (_area(cuv) > 0) == (_area(frame.to_xy(cuv)) > 0) else -1
+    return caps, loops, np.array(new_nodes).reshape(-1, 2)
+
+
+def _iso(axis, us, v):
+    us = np.asarray(us, dtype=float)
+    vv = np.full(len(us), float(v))
+    return np.column_stack([us, vv]) if axis == 0 else np.column_stack([vv, us])
 
 
 def _area(p: np.ndarray) -> float:

@@ -20,7 +20,7 @@ import occ_bridge as ob
 from agents.geometry.loops import loop_defects, signed_area
 
 from .errors import GeometryError, MeshingError, OptionError
-from .frames import PolarFrame, closed_face_quads, is_closed_face
+from .frames import PolarFrame, closed_face_quads, is_closed_face, split_at_poles
 from .mesh import QuadMesh
 from .parity import fix_parity
 from .planar import AUTO_ACCEPT, AUTO_ORDER, METHOD_NAMES, METHODS, Method, run_methods_many
@@ -108,8 +108,12 @@ def mesh_model(
         xyz_parts.append(xyz[1:-1])
         off[e.index + 1] = off[e.index] + len(tt) - 2
 
-    def gid(key: tuple[int, int]) -> int:
+    virtual: list[np.ndarray] = []  # nodes of cuts inside faces (split_at_poles), after the edges'
+
+    def gid(key: tuple) -> int:
         ei, j = key
+        if ei == "v":
+            return int(off[-1] + j)
         if j == 0:
             return model.edges[ei].vertices[0]
         if j == n[ei]:
@@ -118,36 +122,21 @@ def mesh_model(
 
     edge_xyz = np.concatenate(xyz_parts)
 
-    # per face: UV loops in a metric-scaled frame, or, for a face with a pole or an apex (a
-    # degenerate edge), its 3D boundary projected on the plane across its mean normal
-    jobs, frames, closed = [], {}, []
-    for f in model.faces:
-        if is_closed_face(model, f.index):
-            closed.append(f.index)  # a whole sphere: meshed in 3D below
-            continue
-        loops = ob.face_uv_loops(model, f.index, params)
-        flat = any(model.edges[ei].degenerate for w in f.wires for ei, _ in w)
-        polar = _wrap(lambda f=f, loops=loops: PolarFrame.for_face(model, f.index, loops)) if flat else None
-        if polar is not None:
-            loops = [(uv, ks) for _, ks, uv in polar.loops_2d(loops)]
-            frames[f.index] = ("polar", polar, None, loops)
-            to2d = lambda uv, ks, pf=polar: pf.to_xy(uv)  # noqa: E731
-        elif flat:
-            loops = _without_seams(model, loops)
-            frame = _plane_frame(_wrap(lambda f=f: ob.face_mean_normal(model, f.index)))
-            xyz_b = edge_xyz[[gid(k) for _, ks in loops for k in ks]]
-            origin = xyz_b.mean(axis=0)
-            frames[f.index] = ("flat", origin, frame, loops)
-            to2d = lambda uv, ks, o=origin, fr=frame: (edge_xyz[[gid(k) for k in ks]] - o) @ fr[:2].T  # noqa: E731
-        else:
-            A = _metric_frame(model, f.index, np.concatenate([uv for uv, _ in loops]))
-            frames[f.index] = ("uv", A, None, loops)
-            to2d = lambda uv, ks, A=A: uv @ A.T  # noqa: E731
+    # per face, one block or more, each with its planar frame: UV loops in a metric-scaled
+    # frame; for a face with one pole or apex its polar frame; for a face whose polar frame
+    # would be poor, caps in polar frames and the band between in UV; else (a pole on a face
+    # without seam) its 3D boundary projected on the plane across its mean normal
+    jobs, frames, closed, block_face = [], {}, [], []
+
+    def add_block(face, kind, a, b, loops, to2d):
+        bid = len(block_face)
+        block_face.append(face)
+        frames[bid] = (kind, a, b, loops)
         pts, idx, start = [], [], 0
         for k, (uv, ks) in enumerate(loops):
             x = to2d(uv, ks)
             if d := loop_defects(x):
-                raise GeometryError(f"face {f.index} ({f.surface}), wire {k}: {d[0]} in UV")
+                raise GeometryError(f"face {face} ({model.faces[face].surface}), wire {k}: {d[0]} in its planar frame")
             pts.append(x)
             ids = np.arange(start, start + len(x))
             start += len(x)
@@ -155,8 +144,49 @@ def mesh_model(
                 ids = ids[::-1].copy()
             idx.append(ids)
         if start % 2:
-            raise GeometryError(f"face {f.index} has an odd boundary node count after parity")
-        jobs.append((f.index, np.concatenate(pts), idx, order))
+            raise GeometryError(f"face {face} has an odd boundary node count after parity")
+        jobs.append((bid, np.concatenate(pts), idx, order))
+
+    def add_uv_block(face, loops):
+        A = _metric_frame(model, face, np.concatenate([uv for uv, _ in loops]))
+        add_block(face, "uv", A, None, loops, lambda uv, ks, A=A: uv @ A.T)
+
+    def add_polar_block(face, pf, loops):
+        add_block(face, "polar", pf, None, loops, lambda uv, ks, pf=pf: pf.to_xy(uv))
+
+    for f in model.faces:
+        if is_closed_face(model, f.index):
+            closed.append(f.index)  # a whole sphere: meshed in 3D below
+            continue
+        loops = ob.face_uv_loops(model, f.index, params)
+        flat = any(model.edges[ei].degenerate for w in f.wires for ei, _ in w)
+        if not flat:
+            add_uv_block(f.index, loops)
+            continue
+        polar = _wrap(lambda f=f, loops=loops: PolarFrame.for_face(model, f.index, loops))
+        if polar is not None:
+            add_polar_block(f.index, polar, [(uv, ks) for _, ks, uv in polar.loops_2d(loops)])
+            continue
+        split = _wrap(lambda f=f, loops=loops: split_at_poles(model, f.index, loops, size))
+        if split is not None:
+            caps, band, cut_uv = split
+            base = len(virtual)
+            virtual.extend(ob.uv_to_xyz(model, f.index, cut_uv))
+            renum = lambda ks, base=base: [("v", base + j) if ei == "v" else (ei, j) for ei, j in ks]  # noqa: E731
+            for pf, cl in caps:
+                add_polar_block(f.index, pf, [(uv, renum(ks)) for uv, ks in cl])
+            add_uv_block(f.index, [(uv, renum(ks)) for uv, ks in band])
+            continue
+        loops = _without_seams(model, loops)
+        frame = _plane_frame(_wrap(lambda f=f: ob.face_mean_normal(model, f.index)))
+        xyz_b = edge_xyz[[gid(k) for _, ks in loops for k in ks]]
+        origin = xyz_b.mean(axis=0)
+        add_block(
+            f.index, "flat", origin, frame, loops,
+            lambda uv, ks, o=origin, fr=frame: (edge_xyz[[gid(k) for k in ks]] - o) @ fr[:2].T,
+        )
+    if virtual:
+        edge_xyz = np.concatenate([edge_xyz, np.array(virtual)])
     timings["sampling"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -180,11 +210,13 @@ def mesh_model(
 
     # back to 3D and assemble
     t = time.perf_counter()
-    next_id = int(off[-1])
+    next_id = len(edge_xyz)
     all_quads, all_fids, all_normals, interior_xyz, blocks = [], [], [], [], []
-    def to_3d(face, xy, quads):
-        """A face's planar mesh on its surface: (quads, xyz, normals), nodes repaired in 3D."""
-        kind, a, b, loops = frames[face]
+    def to_3d(bid, xy, quads):
+        """A block's planar mesh on its face's surface: (quads, xyz, corner normals, boundary
+        count, boundary keys), nodes repaired in 3D."""
+        face = block_face[bid]
+        kind, a, b, loops = frames[bid]
         pinned: list[int] = []
         keys = [k for _, ks in loops for k in ks]
         nb = len(keys)
@@ -244,7 +276,7 @@ def mesh_model(
             corner_n[rows[r_pos], c_idx] = cn[r_pos]
         return q, xyz, corner_n, nb, keys
 
-    jobs_by_face = {job[0]: job for job in jobs}
+    jobs_by_block = {job[0]: job for job in jobs}
     for face in closed:
         tc = time.perf_counter()
         xyz, q, nrm, _ = _wrap(lambda face=face: closed_face_quads(model, face, size))
@@ -253,8 +285,9 @@ def mesh_model(
                  "min_quality": float(sj.min()), "mean_quality": float(sj.mean()),
                  "seconds": time.perf_counter() - tc, "tried": []}
         results.append((face, None, (q, xyz, nrm), block))
-    for face, xy, quads, block in results:
+    for bid, xy, quads, block in results:
         if block.get("method") == "cubed-sphere":
+            face = bid  # a closed face has no planar block: its entry carries the face
             (q, xyz, nrm), nb, keys = quads, 0, []
             q3 = block["min_quality"]
             block = dict(block, min_quality_3d=q3)
@@ -265,18 +298,19 @@ def mesh_model(
             all_fids.append(np.full(len(q), face, dtype=np.int64))
             blocks.append(dict(block, face=face))
             continue
+        face = block_face[bid]
         if xy is None:
             raise MeshingError(f"face {face} could not be meshed: {block['error']}")
-        q, xyz, nrm, nb, keys = to_3d(face, xy, quads)
+        q, xyz, nrm, nb, keys = to_3d(bid, xy, quads)
         # "auto" judged the block in its 2D frame; where the frame is far from isometric the 3D
         # quality can be much lower: then the methods after the one used get their turn, and
         # the best 3D minimum is kept
         q3 = float(_sj3(xyz, nrm, q).min())
         rest = list(order[order.index(block["method"]) + 1 :]) if block["method"] in order else []
         if q3 < AUTO_ACCEPT and rest:
-            _, xy2, quads2, block2 = _mesh_face_2d(jobs_by_face[face][:3] + (rest,))
+            _, xy2, quads2, block2 = _mesh_face_2d(jobs_by_block[bid][:3] + (rest,))
             if xy2 is not None:
-                alt = to_3d(face, xy2, quads2)
+                alt = to_3d(bid, xy2, quads2)
                 q3b = float(_sj3(alt[1], alt[2], alt[0]).min())
                 if q3b > q3:
                     block2 = dict(block2, tried=block.get("tried", []) + [f"{block['method']}: 3D minimum {q3:.3f}"])
@@ -290,8 +324,7 @@ def mesh_model(
         all_quads.append(local_to_global[q])
         all_normals.append(nrm)
         all_fids.append(np.full(len(q), face, dtype=np.int64))
-        block = dict(block, face=face)
-        blocks.append(block)
+        blocks.append(dict(block, face=face, frame=frames[bid][0]))
     points = np.concatenate([edge_xyz] + interior_xyz)
     quads = np.concatenate(all_quads)
     # seams and poles of flattened faces leave unused nodes behind: drop them
