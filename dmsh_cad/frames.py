@@ -24,7 +24,7 @@ import numpy as np
 import occ_bridge as ob
 from occ_bridge.model import BRepModel
 
-__all__ = ["PolarFrame", "closed_face_quads", "is_closed_face", "split_at_poles"]
+__all__ = ["BandFrame", "PolarFrame", "closed_face_quads", "is_closed_face", "periodic_axis", "split_at_poles"]
 
 THETA_MAX = 1.5 * np.pi
 MAX_DISTORTION = 6.0  # largest ratio of length scales over a polar frame (else: flattened)
@@ -341,3 +341,77 @@ def _cube_grid(k: int) -> tuple[np.ndarray, np.ndarray]:
     cube[lattice == k] = 1.0
     dirs = cube / np.linalg.norm(cube, axis=1)[:, None]
     return dirs, np.array(quads, dtype=np.int64)
+
+
+class BandFrame:
+    """The conformal frame of a periodic band (the side of a cone frustum, a revolved profile,
+    the band left between a face's polar caps): ``x = W (u - u0) / P`` around and
+    ``y = W * integral(d rho / C)`` along, with ``rho`` the arc length along the profile and
+    ``C`` the circumference. On a surface of revolution it keeps angles exactly (a Mercator
+    map); lengths scale by ``W / C``, so the planar mesher sees the boundary's spacing graded
+    where the 3D spacing is even. ``W`` is the mean circumference.
+    """
+
+    orient = 1  # (u, v) -> (x, y) keeps the orientation
+
+    def __init__(self, axis, u0, period, width, v_tab, y_tab, spread):
+        self.axis, self.u0, self.period, self.width = axis, u0, period, width
+        self.v_tab, self.y_tab = v_tab, y_tab  # y increases along the table
+        self.spread = spread  # largest over smallest circumference
+
+    @classmethod
+    def build(cls, model: BRepModel, face: int, axis: int, lo: float, period: float, v0: float, v1: float):
+        """The frame over ``v`` in ``[v0, v1]`` of a face periodic along ``axis`` (0: u) over
+        ``[lo, lo + period]``; ``None`` where the circumference vanishes inside the range."""
+        if v1 < v0:
+            v0, v1 = v1, v0
+        if not (period > 0 and v1 > v0):
+            return None
+        v = np.linspace(v0, v1, 161)
+        us = lo + period * (np.arange(8) + 0.5) / 8
+        P = np.array([[uu, vv] for vv in v for uu in us]) if axis == 0 else np.array([[vv, uu] for vv in v for uu in us])
+        G = ob.surface_metric(model, face, P).reshape(len(v), len(us), 2, 2)
+        g_along = np.sqrt(np.maximum(G[..., 1 - axis, 1 - axis], 0)).mean(axis=1)
+        C = period * np.sqrt(np.maximum(G[..., axis, axis], 0)).mean(axis=1)
+        if not (np.all(np.isfinite(C)) and C.min() > 1e-9 * max(C.max(), 1e-300)):
+            return None
+        width = float(np.mean(C))
+        drho = 0.5 * (g_along[1:] + g_along[:-1]) * np.diff(v)
+        y = np.r_[0.0, np.cumsum(width * drho * 0.5 * (1 / C[1:] + 1 / C[:-1]))]
+        if not np.all(np.diff(y) > 0):
+            return None
+        return cls(axis, lo, period, width, v, y, float(C.max() / C.min()))
+
+    def _order(self, uv):
+        uv = np.atleast_2d(uv)
+        return (uv[:, 0], uv[:, 1]) if self.axis == 0 else (uv[:, 1], uv[:, 0])
+
+    def to_xy(self, uv: np.ndarray) -> np.ndarray:
+        u, v = self._order(uv)
+        x = self.width * (u - self.u0) / self.period
+        y = np.interp(v, self.v_tab, self.y_tab)
+        return np.column_stack([x, y]) if self.axis == 0 else np.column_stack([y, x])
+
+    def to_uv(self, xy: np.ndarray) -> np.ndarray:
+        xy = np.atleast_2d(xy)
+        x, y = (xy[:, 0], xy[:, 1]) if self.axis == 0 else (xy[:, 1], xy[:, 0])
+        u = self.u0 + self.period * x / self.width
+        v = np.interp(y, self.y_tab, self.v_tab)
+        return np.column_stack([u, v]) if self.axis == 0 else np.column_stack([v, u])
+
+
+def periodic_axis(model: BRepModel, face: int, loops) -> int | None:
+    """The one UV direction a face is periodic in, read off its seam (the same node on both
+    sides of the UV rectangle); ``None`` with no seam or seams both ways (a torus)."""
+    seen: dict = {}
+    axes = set()
+    for uv, keys in loops:
+        for p, k in zip(uv, keys):
+            if k[0] != "v" and model.edges[k[0]].seam and not model.edges[k[0]].degenerate:
+                if k in seen:
+                    d = np.abs(p - seen[k])
+                    if d.max() > 1e-9:
+                        axes.add(int(np.argmax(d)))
+                else:
+                    seen[k] = p
+    return axes.pop() if len(axes) == 1 else None

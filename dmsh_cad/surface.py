@@ -20,13 +20,20 @@ import occ_bridge as ob
 from agents.geometry.loops import loop_defects, signed_area
 
 from .errors import GeometryError, MeshingError, OptionError
-from .frames import PolarFrame, closed_face_quads, is_closed_face, split_at_poles
+from .frames import BandFrame, PolarFrame, closed_face_quads, is_closed_face, periodic_axis, split_at_poles
 from .mesh import QuadMesh
 from .parity import fix_parity
 from .planar import AUTO_ACCEPT, AUTO_ORDER, METHOD_NAMES, METHODS, Method, run_methods_many
 from .sizing import default_size, edge_segments, match_strip_sides, wire_minimum
 
 __all__ = ["mesh_step", "mesh_shape", "mesh_model"]
+
+#: a periodic face whose circumference changes by more than this factor along it is meshed in
+#: its conformal band frame (:class:`dmsh_cad.frames.BandFrame`), else in affinely scaled UV
+BAND_SPREAD = 1.25
+#: after mapping a block onto its surface, nodes of quads whose 3D scaled Jacobian is below this
+#: are moved (in the block's frame, scored in 3D)
+REPAIR_BELOW = 0.4
 
 
 def _mesh_face_2d(job: tuple) -> tuple:
@@ -148,7 +155,18 @@ def mesh_model(
         jobs.append((bid, np.concatenate(pts), idx, order))
 
     def add_uv_block(face, loops):
-        A = _metric_frame(model, face, np.concatenate([uv for uv, _ in loops]))
+        uv_all = np.concatenate([uv for uv, _ in loops])
+        axis = periodic_axis(model, face, loops)
+        if axis is not None:
+            # a band whose circumference changes along it: its conformal frame
+            b = model.faces[face].uv_bounds
+            lo, hi = (b[0], b[1]) if axis == 0 else (b[2], b[3])
+            along = uv_all[:, 1 - axis]
+            bf = _wrap(lambda: BandFrame.build(model, face, axis, lo, hi - lo, along.min(), along.max()))
+            if bf is not None and bf.spread > BAND_SPREAD:
+                add_block(face, "band", bf, None, loops, lambda uv, ks, bf=bf: bf.to_xy(uv))
+                return
+        A = _metric_frame(model, face, uv_all)
         add_block(face, "uv", A, None, loops, lambda uv, ks, A=A: uv @ A.T)
 
     def add_polar_block(face, pf, loops):
@@ -233,7 +251,7 @@ def mesh_model(
             def lift(c, face=face):
                 return ob.uv_to_xyz(model, face, c), ob.surface_normals(model, face, c)
 
-        elif kind == "polar":
+        elif kind in ("polar", "band"):
             pf = a
             q = quads[:, ::-1] if model.faces[face].reversed != (pf.orient < 0) else quads
             c2 = xy.copy()
@@ -255,18 +273,19 @@ def mesh_model(
             xyz_i, uv_i = ob.lift_to_face(model, face, a, b, xy[nb:])
             xyz = np.concatenate([xyz_b, xyz_i])
             nrm = ob.surface_normals(model, face, np.concatenate([uv_b, uv_i]))
-            nrm[pinned] = b[2]  # no normal at a pole: the flattening direction stands in
             movable[pinned] = False
 
             def lift(c, face=face, a=a, b=b):
                 x, uv = ob.lift_to_face(model, face, a, b, c)
                 return x, ob.surface_normals(model, face, uv)
 
-        _repair_3d(q, c2, xyz, nrm, movable, lift)
-        # at a pole or apex the surface has no normal: each quad there is judged along the
-        # surface normal at its own centre instead
+        # at a pole or apex the surface has no normal: while repairing, each quad there is
+        # judged along its own normal (NaN marks the node), in the result along the surface
+        # normal at the quad's centre
         poles = {model.edges[ei].vertices[0] for w in model.faces[face].wires for ei, _ in w if model.edges[ei].degenerate}
         at_pole = [i for i, k in enumerate(keys) if gid(k) in poles] + list(pinned)
+        nrm[at_pole] = np.nan
+        _repair_3d(q, c2, xyz, nrm, movable, lift, below=REPAIR_BELOW)
         corner_n = nrm[q]
         if at_pole:
             hit = np.isin(q, at_pole)
@@ -372,9 +391,23 @@ def _without_seams(model: ob.BRepModel, loops):
 
 
 def _sj3(xyz: np.ndarray, nrm: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """3D scaled Jacobian along per-node (or per-corner) normals; a NaN normal (a pole) is
+    replaced by the quad's own normal, turned to agree with its other corners'."""
     from agents.geometry.quality import scaled_jacobian_3d
 
-    return scaled_jacobian_3d(xyz, quads, nrm[quads] if nrm.ndim == 2 else nrm)
+    cn = nrm[quads] if nrm.ndim == 2 else nrm
+    bad = np.isnan(cn[..., 0])
+    if bad.any():
+        cn = cn.copy()
+        rows = np.flatnonzero(bad.any(axis=1))
+        p = xyz[quads[rows]]
+        g = np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 1])
+        g /= np.maximum(np.linalg.norm(g, axis=1), 1e-300)[:, None]
+        ref = np.nansum(cn[rows], axis=1)
+        g[(g * ref).sum(axis=1) < 0] *= -1
+        r_pos, c_idx = np.nonzero(bad[rows])
+        cn[rows[r_pos], c_idx] = g[r_pos]
+    return scaled_jacobian_3d(xyz, quads, cn)
 
 
 def _repair_3d(quads, c2, xyz, nrm, movable, lift, below: float = 0.2, sweeps: int = 3):
