@@ -40,7 +40,9 @@ Jacobian along the CAD normal at each corner (``getParametrization`` + ``getNorm
 surface's sign taken from its majority), the definition of dmsh's figures, which fill both
 groups on dmsh's rows. Watertight for Gmsh means what ``validate(closed=True)`` checks that
 applies: every mesh edge in exactly two elements (quads or triangles) and no quad with a
-corner figure <= 0; the note says which failed.
+corner figure <= 0; the note says which failed. ``bound`` (dmsh rows) is what the geometry
+allows: ``sin`` of the sharpest corner under 90 degrees of any face (some quad at that corner
+has an angle no larger), ``mesh.info["quality_bound"]``.
 
 Times are meshing only: ``mesh.info["seconds"]`` (after the STEP is read and extracted) and
 ``gmsh.model.mesh.generate(2)``; ``dmsh/t`` is dmsh's time over the row's. The CSV also has the
@@ -89,6 +91,7 @@ COLUMNS = [
     "cad_min",
     "cad_mean",
     "cad_below",
+    "bound",
     "watertight",
     "seconds",
     "load_seconds",
@@ -161,6 +164,7 @@ def run_dmsh(path: Path) -> dict:
         cad_min=q["min"],
         cad_mean=q["mean"],
         cad_below=100 * q["below_0.3"],
+        bound=mesh.info.get("quality_bound"),
         watertight=watertight,
         seconds=mesh.info["seconds"],
         load_seconds=total - mesh.info["seconds"],
@@ -411,7 +415,7 @@ def one_line(exc: BaseException, prefix: str = "", width: int = 90) -> str:
 
 HEAD = (
     f"{'model':31s} {'faces':>5s} {'method':8s} {'done':>7s} {'quads':>6s} {'tris':>5s} "
-    f"{'minSJ':>6s} {'meanSJ':>6s} {'<0.3%':>6s} {'cadMin':>6s} {'cadMn':>6s} {'c<0.3%':>6s} "
+    f"{'minSJ':>6s} {'meanSJ':>6s} {'<0.3%':>6s} {'cadMin':>6s} {'cadMn':>6s} {'c<0.3%':>6s} {'bound':>5s} "
     f"{'wt':>3s} {'sec':>7s} {'dmsh/t':>6s} {'runs':>4s}  note"
 )
 
@@ -434,6 +438,7 @@ def format_row(r: dict) -> str:
         fmt(r.get("below"), ".2f", 6),
         *(fmt(r.get(k), ".3f", 6) for k in ("cad_min", "cad_mean")),
         fmt(r.get("cad_below"), ".2f", 6),
+        fmt(r.get("bound"), ".3f", 5),
         f"{r.get('watertight') or '-':>3s}",
         fmt(r.get("seconds"), ".2f", 7),
         fmt(r.get("ratio"), ".2f", 6),

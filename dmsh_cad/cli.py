@@ -45,9 +45,12 @@ def _summary(mesh, seconds: float) -> str:
     methods = sorted({b["method"] for b in mesh.info.get("blocks", [])})
     stages = "".join(f"\n  {k:14s} {v:7.3f}s" for k, v in mesh.info.get("timings", {}).items())
     faces = f"faces {mesh.info['faces']}  " if "faces" in mesh.info else ""
+    bound = mesh.info.get("quality_bound", 1.0)
+    # a sharp CAD corner caps the minimum: say so where it matters
+    limit = f"(sharpest CAD corner allows {bound:.3f})  " if bound < 0.3 else ""
     return (
         f"{faces}nodes {len(mesh.points)}  quads {q['quads']}  "
-        f"scaled Jacobian min {q['min']:.3f} mean {q['mean']:.3f}  "
+        f"scaled Jacobian min {q['min']:.3f} mean {q['mean']:.3f}  {limit}"
         f"below 0.3: {100 * q['below_0.3']:.1f}%  methods {','.join(methods)}  "
         f"time {seconds:.2f}s" + stages
     )

@@ -6,7 +6,7 @@ import numpy as np
 
 from occ_bridge.model import BRepModel
 
-__all__ = ["default_size", "edge_segments", "match_strip_sides", "wire_minimum"]
+__all__ = ["default_size", "edge_segments", "match_strip_sides", "node_fractions", "wire_minimum"]
 
 
 def default_size(model: BRepModel) -> float:
@@ -78,7 +78,8 @@ def edge_segments(
     chord_angle: float = np.deg2rad(22.5),
     min_size: float | None = None,
     grading: float = 0.3,
-) -> np.ndarray:
+    return_spacing: bool = False,
+):
     """``(E,)`` segment count per edge, at least 1.
 
     The size on an edge is the global ``size``, limited by curvature so that one segment turns
@@ -89,6 +90,11 @@ def edge_segments(
     ``grading`` per unit of distance, so a long edge near a small hole is refined where it
     passes the hole; the count is the integral of ``1 / h`` along the edge. Degenerate edges
     get 1.
+
+    With ``return_spacing``, also returns ``{edge: (s, g)}`` for the edges whose size changes
+    along them by more than :data:`GRADED_RATIO`: arc-length fractions ``s`` and the fraction
+    ``g`` of the integral of ``1 / h`` reached there, so that the nodes can be placed where the
+    size asks for them (:func:`node_fractions`) instead of evenly.
     """
     min_size = size / 20.0 if min_size is None else min_size
     pts = _edge_samples(model, size)
@@ -104,11 +110,27 @@ def edge_segments(
     if grading:
         hs = _graded(model, pts, hs, grading)
     out = np.ones(len(model.edges), dtype=np.int64)
+    spacing = {}
     for e, p in pts.items():
         seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
         hm = np.maximum(0.5 * (hs[e][1:] + hs[e][:-1]), min_size)
-        out[e] = max(1, int(np.ceil((seg / hm).sum() - 1e-6)))
-    return wire_minimum(model, out)
+        integral = seg / hm
+        out[e] = max(1, int(np.ceil(integral.sum() - 1e-6)))
+        if hs[e].max() > GRADED_RATIO * hs[e].min() and seg.sum() > 0:
+            spacing[e] = (np.r_[0.0, np.cumsum(seg)] / seg.sum(), np.r_[0.0, np.cumsum(integral)] / integral.sum())
+    out = wire_minimum(model, out)
+    return (out, spacing) if return_spacing else out
+
+
+#: an edge whose target size changes along it by more than this factor gets graded nodes
+GRADED_RATIO = 1.5
+
+
+def node_fractions(spacing: tuple[np.ndarray, np.ndarray], n: int) -> np.ndarray:
+    """``(n + 1,)`` arc-length fractions of ``n`` segments placed by an edge's size (from
+    :func:`edge_segments` with ``return_spacing``): equal shares of the integral of ``1 / h``."""
+    s, g = spacing
+    return np.interp(np.arange(n + 1) / n, g, s)
 
 
 def wire_minimum(model: BRepModel, n: np.ndarray, least: int = 4) -> np.ndarray:

@@ -24,7 +24,7 @@ from .frames import BandFrame, PolarFrame, closed_face_quads, is_closed_face, pe
 from .mesh import QuadMesh
 from .parity import fix_parity
 from .planar import AUTO_ACCEPT, AUTO_ORDER, METHOD_NAMES, METHODS, Method, run_methods_many
-from .sizing import default_size, edge_segments, match_strip_sides, wire_minimum
+from .sizing import default_size, edge_segments, match_strip_sides, node_fractions, wire_minimum
 
 __all__ = ["mesh_step", "mesh_shape", "mesh_model"]
 
@@ -97,10 +97,16 @@ def mesh_model(
         size = default_size(model)
     if not (np.isfinite(size) and size > 0):
         raise OptionError(f"size must be a positive number, got {size!r}")
-    n = fix_parity(model, edge_segments(model, size) if counts is None else wire_minimum(model, counts))
+    if counts is None:
+        n0, spacing = edge_segments(model, size, return_spacing=True)
+    else:
+        n0, spacing = wire_minimum(model, counts), {}
+    n = fix_parity(model, n0)
     n, matched = match_strip_sides(model, n)
     if matched:
         n = fix_parity(model, n, frozen=matched)
+    for e in matched:  # a strip's sides are matched node for node: evenly spaced
+        spacing.pop(e, None)
     timings["sizing+parity"] = time.perf_counter() - t0
 
     # every edge sampled once: vertex nodes, then each edge's interior nodes
@@ -110,7 +116,8 @@ def mesh_model(
     off[0] = V
     params, xyz_parts = {}, [model.vertices]
     for e in model.edges:
-        tt, xyz = ob.sample_edge(model, e.index, int(n[e.index]))
+        sp = spacing.get(e.index)
+        tt, xyz = ob.sample_edge(model, e.index, int(n[e.index]), None if sp is None else node_fractions(sp, int(n[e.index])))
         params[e.index] = tt
         xyz_parts.append(xyz[1:-1])
         off[e.index + 1] = off[e.index] + len(tt) - 2
@@ -352,6 +359,14 @@ def mesh_model(
     if not used.all():
         remap = np.cumsum(used) - 1
         points, quads = points[used], remap[quads]
+    # what the geometry allows: a corner of angle a < 90 degrees leaves some quad there with
+    # an angle of at most a, so no mesh of that face beats sin(a)
+    bound = {}
+    for f in model.faces:
+        angs = [a for _, a in _wrap(lambda f=f: ob.corner_angles(model, f.index)) if a < np.pi / 2]
+        bound[f.index] = float(np.sin(min(angs))) if angs else 1.0
+    for b in blocks:
+        b["corner_bound"] = bound[b["face"]]
     mesh = QuadMesh(
         points,
         quads,
@@ -361,6 +376,7 @@ def mesh_model(
             "blocks": blocks,
             "faces": len(model.faces),
             "size": float(size),
+            "quality_bound": min(bound.values()) if bound else 1.0,
             "edge_segments": n.tolist(),
         },
     )

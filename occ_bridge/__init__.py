@@ -7,6 +7,7 @@ the functions, so importing this package is cheap.
 from ._occ import (
     OccError,
     cast_to_face,
+    corner_angles,
     extract_model,
     face_mean_normal,
     face_uv_loops,
@@ -23,6 +24,7 @@ from .model import BRepModel, EdgeData, FaceData
 __all__ = [
     "OccError",
     "cast_to_face",
+    "corner_angles",
     "BRepModel",
     "EdgeData",
     "FaceData",

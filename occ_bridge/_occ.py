@@ -235,8 +235,11 @@ def extract_model(shape, curvature_samples: int = 9) -> BRepModel:
     )
 
 
-def sample_edge(model: BRepModel, edge: int, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """``n`` segments of equal 3D length along an edge, in its FORWARD direction.
+def sample_edge(
+    model: BRepModel, edge: int, n: int, fractions: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` segments of equal 3D length along an edge, in its FORWARD direction, or with
+    nodes at the given ``(n + 1,)`` arc-length ``fractions`` (0 to 1, increasing).
 
     Returns:
         ``(t, xyz)``: ``(n+1,)`` curve parameters and ``(n+1, 3)`` points; the ends are the
@@ -252,9 +255,9 @@ def sample_edge(model: BRepModel, edge: int, n: int) -> tuple[np.ndarray, np.nda
         return t, np.repeat(model.vertices[ed.vertices[0]][None], n + 1, axis=0)
     c = BRepAdaptor_Curve(model.handles["edges"][edge])
     t = [t0]
-    step = ed.length / n
+    at = ed.length * (np.arange(n + 1) / n if fractions is None else np.asarray(fractions, dtype=float))
     for k in range(1, n):
-        a = GCPnts_AbscissaPoint(c, step * k, t0)
+        a = GCPnts_AbscissaPoint(c, float(at[k]), t0)
         t.append(a.Parameter() if a.IsDone() else t0 + (t1 - t0) * k / n)
     t.append(t1)
     t = np.array(t)
@@ -465,3 +468,53 @@ def cast_to_face(
             xyz[i] = (s.X(), s.Y(), s.Z())
             uv[i] = (q.X(), q.Y())
     return xyz, uv
+
+
+def corner_angles(model: BRepModel, face: int) -> list[tuple[int, float]]:
+    """``(vertex, interior angle in radians)`` at each corner of a face's wires, measured in
+    the tangent plane from the edges' tangents; corners at seams and poles are left out (the
+    mesh runs across a seam, and a pole has no tangent plane)."""
+    from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d
+    from OCP.gp import gp_Pnt, gp_Vec
+    from OCP.TopAbs import TopAbs_FORWARD, TopAbs_REVERSED
+    from OCP.TopoDS import TopoDS
+
+    ff = model.handles["faces"][face]
+    out = []
+
+    def ends(ei, rev):
+        """Unit tangents at the start and at the end of an edge use, and its end vertex's UV."""
+        ed = model.edges[ei]
+        c = BRepAdaptor_Curve(model.handles["edges"][ei])
+        t0, t1 = ed.t_range
+        p, v = gp_Pnt(), gp_Vec()
+        tans = []
+        for t in (t0, t1):
+            c.D1(float(t), p, v)
+            tans.append(np.array([v.X(), v.Y(), v.Z()]))
+        ta, tb = (tans[0], tans[1]) if not rev else (-tans[1], -tans[0])
+        e = TopoDS.Edge_s(model.handles["edges"][ei].Oriented(TopAbs_REVERSED if rev else TopAbs_FORWARD))
+        q = BRepAdaptor_Curve2d(e, ff).Value(float(t0 if rev else t1))
+        end_v = ed.vertices[0] if rev else ed.vertices[1]
+        return ta, tb, (q.X(), q.Y()), end_v
+
+    for wire in model.faces[face].wires:
+        uses = [(ei, rev) for ei, rev in wire]
+        if len(uses) < 2:
+            continue
+        info = [ends(ei, rev) for ei, rev in uses]
+        for k, (ei, rev) in enumerate(uses):
+            nxt = uses[(k + 1) % len(uses)]
+            ed, ed2 = model.edges[ei], model.edges[nxt[0]]
+            if ed.degenerate or ed2.degenerate or ed.seam or ed2.seam:
+                continue
+            t_in = info[k][1]
+            t_out = info[(k + 1) % len(uses)][0]
+            uv = np.array([info[k][2]])
+            n = surface_normals(model, face, uv)[0] * (-1 if model.faces[face].reversed else 1)
+            a, b = t_out, -t_in
+            if np.linalg.norm(a) < 1e-14 or np.linalg.norm(b) < 1e-14:
+                continue
+            ang = float(np.arctan2(np.dot(n, np.cross(a, b)), np.dot(a, b)))
+            out.append((int(info[k][3]), ang % (2 * np.pi)))
+    return out

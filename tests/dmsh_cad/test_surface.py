@@ -230,3 +230,40 @@ def test_thread_strips_get_matched_sides_and_the_screw_is_watertight():
     mesh = mesh_step(SCREW, workers=2)
     mesh.validate(closed=True)
     assert mesh.quality()["min"] > 0.02
+
+
+def test_edges_are_graded_where_a_hole_comes_close():
+    # a long plate with a small hole 0.8 from its long top edge: that edge's nodes crowd there
+    plate = cq.Workplane().box(100, 20, 2).faces(">Z").workplane().center(20, 10 - 1.8).hole(2)
+    m = ob.extract_model(ob.load_shape(plate))
+    n, spacing = edge_segments(m, 4.0, return_spacing=True)
+    top = next(e for e in m.edges if e.length == pytest.approx(100) and np.allclose(m.vertices[list(e.vertices)][:, 1:], [[10, 1], [10, 1]]))
+    assert top.index in spacing
+    from dmsh_cad.sizing import node_fractions
+
+    fr = node_fractions(spacing[top.index], int(n[top.index]))
+    assert fr[0] == 0 and fr[-1] == pytest.approx(1) and np.all(np.diff(fr) > 0)
+    _, xyz = ob.sample_edge(m, top.index, int(n[top.index]), fr)
+    seg = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
+    mid = 0.5 * (xyz[1:, 0] + xyz[:-1, 0])
+    assert seg[np.abs(mid - 20) < 2].max() < 0.5 * seg[np.abs(mid - 20) > 30].min()
+    closed_ok(mesh_shape(plate, size=4.0, workers=1))
+
+
+def test_corner_angles_and_the_quality_bound_of_a_sharp_wedge():
+    import math
+
+    tip = math.radians(12)
+    wedge = cq.Workplane().polyline([(0, 0), (10, 0), (10 * math.cos(tip), 10 * math.sin(tip))]).close().extrude(3)
+    m = ob.extract_model(ob.load_shape(wedge))
+    caps = [f.index for f in m.faces if f.surface == "plane" and len(ob.corner_angles(m, f.index)) == 3]
+    assert len(caps) == 2
+    for f in caps:
+        angs = sorted(a for _, a in ob.corner_angles(m, f))
+        assert sum(angs) == pytest.approx(math.pi)
+        assert angs[0] == pytest.approx(tip, abs=1e-9)
+    mesh = mesh_shape(wedge, workers=1)
+    assert mesh.validate(closed=True) is mesh
+    assert mesh.info["quality_bound"] == pytest.approx(math.sin(tip))
+    # the mesh gets within reach of what the corner allows
+    assert 0.5 * math.sin(tip) < mesh.quality()["min"] <= math.sin(tip) + 1e-6
