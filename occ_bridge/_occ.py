@@ -470,10 +470,15 @@ def cast_to_face(
     return xyz, uv
 
 
-def corner_angles(model: BRepModel, face: int) -> list[tuple[int, float]]:
+def corner_angles(model: BRepModel, face: int, cusp: float = 1e-3) -> list[tuple[int, float]]:
     """``(vertex, interior angle in radians)`` at each corner of a face's wires, measured in
-    the tangent plane from the edges' tangents; corners at seams and poles are left out (the
-    mesh runs across a seam, and a pole has no tangent plane)."""
+    the tangent plane between the edges' tangents.
+
+    A corner across a pole (a degenerate edge between two edges, a B-spline wedge's tip) is the
+    unsigned angle between the two edges' tangents there. Left out: corners at seams (the mesh
+    runs across a seam) and tangent cusps, within ``cusp`` radians of 0 or 360 degrees, whose
+    angle is 0 or 360 by the tangents and in between at any finite distance.
+    """
     from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d
     from OCP.gp import gp_Pnt, gp_Vec
     from OCP.TopAbs import TopAbs_FORWARD, TopAbs_REVERSED
@@ -483,7 +488,8 @@ def corner_angles(model: BRepModel, face: int) -> list[tuple[int, float]]:
     out = []
 
     def ends(ei, rev):
-        """Unit tangents at the start and at the end of an edge use, and its end vertex's UV."""
+        """Unit-free tangents at the start and end of an edge use, and the UV and index of its
+        end vertex."""
         ed = model.edges[ei]
         c = BRepAdaptor_Curve(model.handles["edges"][ei])
         t0, t1 = ed.t_range
@@ -492,29 +498,39 @@ def corner_angles(model: BRepModel, face: int) -> list[tuple[int, float]]:
         for t in (t0, t1):
             c.D1(float(t), p, v)
             tans.append(np.array([v.X(), v.Y(), v.Z()]))
-        ta, tb = (tans[0], tans[1]) if not rev else (-tans[1], -tans[0])
+        if rev:
+            tans = [-tans[1], -tans[0]]
         e = TopoDS.Edge_s(model.handles["edges"][ei].Oriented(TopAbs_REVERSED if rev else TopAbs_FORWARD))
         q = BRepAdaptor_Curve2d(e, ff).Value(float(t0 if rev else t1))
-        end_v = ed.vertices[0] if rev else ed.vertices[1]
-        return ta, tb, (q.X(), q.Y()), end_v
+        return tans, (q.X(), q.Y()), ed.vertices[0] if rev else ed.vertices[1]
 
     for wire in model.faces[face].wires:
-        uses = [(ei, rev) for ei, rev in wire]
+        uses, across = [], set()
+        for ei, rev in wire:
+            if model.edges[ei].degenerate:
+                across.add(len(uses) - 1)  # the corner after this use lies across a pole
+            else:
+                uses.append((ei, rev))
+        across = {k % len(uses) for k in across} if uses else set()
         if len(uses) < 2:
             continue
         info = [ends(ei, rev) for ei, rev in uses]
         for k, (ei, rev) in enumerate(uses):
-            nxt = uses[(k + 1) % len(uses)]
-            ed, ed2 = model.edges[ei], model.edges[nxt[0]]
-            if ed.degenerate or ed2.degenerate or ed.seam or ed2.seam:
+            k1 = (k + 1) % len(uses)
+            if model.edges[ei].seam or model.edges[uses[k1][0]].seam:
                 continue
-            t_in = info[k][1]
-            t_out = info[(k + 1) % len(uses)][0]
-            uv = np.array([info[k][2]])
-            n = surface_normals(model, face, uv)[0] * (-1 if model.faces[face].reversed else 1)
-            a, b = t_out, -t_in
-            if np.linalg.norm(a) < 1e-14 or np.linalg.norm(b) < 1e-14:
+            (_, t_in), uv, vtx = info[k]
+            (t_out, _), _, _ = info[k1]
+            la, lb = np.linalg.norm(t_out), np.linalg.norm(t_in)
+            if la < 1e-14 or lb < 1e-14:
                 continue
-            ang = float(np.arctan2(np.dot(n, np.cross(a, b)), np.dot(a, b)))
-            out.append((int(info[k][3]), ang % (2 * np.pi)))
+            if k in across:  # no tangent plane at a pole
+                ang = float(np.arccos(np.clip(np.dot(t_out, -t_in) / (la * lb), -1.0, 1.0)))
+            else:
+                n = surface_normals(model, face, np.array([uv]))[0] * (-1 if model.faces[face].reversed else 1)
+                b = -t_in
+                ang = float(np.arctan2(np.dot(n, np.cross(t_out, b)), np.dot(t_out, b))) % (2 * np.pi)
+            if min(ang, 2 * np.pi - ang) < cusp:
+                continue
+            out.append((int(vtx), ang))
     return out
