@@ -1,8 +1,11 @@
 """The surface pipeline: a B-rep shape to one conforming all-quad mesh.
 
-Sizing -> parity -> each edge sampled once (global node ids) -> per face, UV loops scaled by the
-face's metric and meshed by the planar pipeline (faces in a process pool) -> UV to 3D, REVERSED
-faces re-wound -> one mesh whose shared nodes are shared by id, never merged by distance.
+Sizing -> parity -> each edge sampled once, graded by the size field (global node ids) -> per
+face one block or more, each in a planar frame (scaled UV, a conformal band or polar frame, caps
+and a band cut at a pole, the plane across the mean normal; :mod:`dmsh_cad.frames`), meshed by
+the planar pipeline (blocks in a process pool); whole spheres as cubed spheres -> back onto the
+surface, REVERSED faces re-wound, weak quads repaired in 3D -> one mesh whose shared nodes are
+shared by id, never merged by distance.
 """
 
 from __future__ import annotations
@@ -142,15 +145,13 @@ def mesh_model(
     # without seam) its 3D boundary projected on the plane across its mean normal
     jobs, frames, closed, block_face = [], {}, [], []
 
-    def add_block(face, kind, a, b, loops, to2d):
-        bid = len(block_face)
-        block_face.append(face)
-        frames[bid] = (kind, a, b, loops)
+    def prepare(face, kind, a, b, loops, to2d):
+        """A block's planar loops (or GeometryError where they are not simple there)."""
         pts, idx, start = [], [], 0
         for k, (uv, ks) in enumerate(loops):
             x = to2d(uv, ks)
             if d := loop_defects(x):
-                raise GeometryError(f"face {face} ({model.faces[face].surface}), wire {k}: {d[0]} in its planar frame")
+                raise GeometryError(f"face {face} ({model.faces[face].surface}), wire {k}: {d[0]} in its {kind} frame")
             pts.append(x)
             ids = np.arange(start, start + len(x))
             start += len(x)
@@ -159,9 +160,16 @@ def mesh_model(
             idx.append(ids)
         if start % 2:
             raise GeometryError(f"face {face} has an odd boundary node count after parity")
-        jobs.append((bid, np.concatenate(pts), idx, order))
+        return (face, kind, a, b, loops, np.concatenate(pts), idx)
 
-    def add_uv_block(face, loops):
+    def register(prepared):
+        for face, kind, a, b, loops, pts, idx in prepared:
+            bid = len(block_face)
+            block_face.append(face)
+            frames[bid] = (kind, a, b, loops)
+            jobs.append((bid, pts, idx, order))
+
+    def uv_block(face, loops):
         uv_all = np.concatenate([uv for uv, _ in loops])
         axis = periodic_axis(model, face, loops)
         if axis is not None:
@@ -171,45 +179,58 @@ def mesh_model(
             along = uv_all[:, 1 - axis]
             bf = _wrap(lambda: BandFrame.build(model, face, axis, lo, hi - lo, along.min(), along.max()))
             if bf is not None and bf.spread > BAND_SPREAD:
-                add_block(face, "band", bf, None, loops, lambda uv, ks, bf=bf: bf.to_xy(uv))
-                return
+                try:
+                    return prepare(face, "band", bf, None, loops, lambda uv, ks, bf=bf: bf.to_xy(uv))
+                except GeometryError:
+                    pass  # the affine frame below
         A = _metric_frame(model, face, uv_all)
-        add_block(face, "uv", A, None, loops, lambda uv, ks, A=A: uv @ A.T)
+        return prepare(face, "uv", A, None, loops, lambda uv, ks, A=A: uv @ A.T)
 
-    def add_polar_block(face, pf, loops):
-        add_block(face, "polar", pf, None, loops, lambda uv, ks, pf=pf: pf.to_xy(uv))
+    def polar_block(face, pf, loops):
+        return prepare(face, "polar", pf, None, loops, lambda uv, ks, pf=pf: pf.to_xy(uv))
+
+    def flat_block(face, loops):
+        loops = _without_seams(model, loops)
+        frame = _plane_frame(_wrap(lambda: ob.face_mean_normal(model, face)))
+        xyz_b = edge_xyz[[gid(k) for _, ks in loops for k in ks]]
+        origin = xyz_b.mean(axis=0)
+        return prepare(
+            face, "flat", origin, frame, loops,
+            lambda uv, ks, o=origin, fr=frame: (edge_xyz[[gid(k) for k in ks]] - o) @ fr[:2].T,
+        )
 
     for f in model.faces:
         if is_closed_face(model, f.index):
             closed.append(f.index)  # a whole sphere: meshed in 3D below
             continue
         loops = ob.face_uv_loops(model, f.index, params)
-        flat = any(model.edges[ei].degenerate for w in f.wires for ei, _ in w)
-        if not flat:
-            add_uv_block(f.index, loops)
-            continue
-        polar = _wrap(lambda f=f, loops=loops: PolarFrame.for_face(model, f.index, loops))
-        if polar is not None:
-            add_polar_block(f.index, polar, [(uv, ks) for _, ks, uv in polar.loops_2d(loops)])
-            continue
-        split = _wrap(lambda f=f, loops=loops: split_at_poles(model, f.index, loops, size))
-        if split is not None:
-            caps, band, cut_uv = split
-            base = len(virtual)
-            virtual.extend(ob.uv_to_xyz(model, f.index, cut_uv))
-            renum = lambda ks, base=base: [("v", base + j) if ei == "v" else (ei, j) for ei, j in ks]  # noqa: E731
-            for pf, cl in caps:
-                add_polar_block(f.index, pf, [(uv, renum(ks)) for uv, ks in cl])
-            add_uv_block(f.index, [(uv, renum(ks)) for uv, ks in band])
-            continue
-        loops = _without_seams(model, loops)
-        frame = _plane_frame(_wrap(lambda f=f: ob.face_mean_normal(model, f.index)))
-        xyz_b = edge_xyz[[gid(k) for _, ks in loops for k in ks]]
-        origin = xyz_b.mean(axis=0)
-        add_block(
-            f.index, "flat", origin, frame, loops,
-            lambda uv, ks, o=origin, fr=frame: (edge_xyz[[gid(k) for k in ks]] - o) @ fr[:2].T,
-        )
+        poles = any(model.edges[ei].degenerate for w in f.wires for ei, _ in w)
+        # the frames to try, best first; the plane across the mean normal is the last resort
+        first_error = None
+        try:
+            if not poles:
+                register([uv_block(f.index, loops)])
+                continue
+            polar = _wrap(lambda f=f, loops=loops: PolarFrame.for_face(model, f.index, loops))
+            if polar is not None:
+                register([polar_block(f.index, polar, [(uv, ks) for _, ks, uv in polar.loops_2d(loops)])])
+                continue
+            split = _wrap(lambda f=f, loops=loops: split_at_poles(model, f.index, loops, size))
+            if split is not None:
+                caps, band, cut_uv = split
+                base = len(virtual)
+                renum = lambda ks, base=base: [("v", base + j) if ei == "v" else (ei, j) for ei, j in ks]  # noqa: E731
+                blocks_ = [polar_block(f.index, pf, [(uv, renum(ks)) for uv, ks in cl]) for pf, cl in caps]
+                blocks_.append(uv_block(f.index, [(uv, renum(ks)) for uv, ks in band]))
+                virtual.extend(ob.uv_to_xyz(model, f.index, cut_uv))
+                register(blocks_)
+                continue
+        except GeometryError as exc:
+            first_error = exc
+        try:
+            register([flat_block(f.index, loops)])
+        except GeometryError:
+            raise first_error or GeometryError(f"face {f.index} ({f.surface}) has no planar frame to be meshed in") from None
     if virtual:
         edge_xyz = np.concatenate([edge_xyz, np.array(virtual)])
     timings["sampling"] = time.perf_counter() - t
