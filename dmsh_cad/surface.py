@@ -36,7 +36,7 @@ __all__ = ["mesh_step", "mesh_shape", "mesh_model"]
 BAND_SPREAD = 1.25
 #: after mapping a block onto its surface, nodes of quads whose 3D scaled Jacobian is below this
 #: are moved (in the block's frame, scored in 3D)
-REPAIR_BELOW = 0.4
+REPAIR_BELOW = 0.5
 
 
 def _mesh_face_2d(job: tuple) -> tuple:
