@@ -85,7 +85,8 @@ def mesh_model(
         size: global target edge length (default: 1/25 of the bounding-box diagonal).
         method: as in :func:`dmsh_cad.mesh_polygon`, per face.
         workers: processes for the per-face meshing (default: all cores; 1 = serial).
-        progress: called as ``progress(done, total)`` after each face.
+        progress: called as ``progress(done, total)`` after each chunk of blocks (a face is
+            one block, or more where it is cut at its poles).
         counts: segment count per edge to start from instead of :func:`edge_segments`
             (parity is still fixed).
     """
@@ -561,9 +562,10 @@ def _run_with_progress(model, size, method, workers, progress) -> QuadMesh:
     if progress is True:
         from tqdm import tqdm
 
-        with tqdm(total=len(model.faces), unit="face", desc="meshing") as bar:
+        with tqdm(total=len(model.faces), unit="block", desc="meshing") as bar:
 
             def tick(done, total):
+                bar.total = total  # blocks: a face cut at its poles counts more than once
                 bar.n = done
                 bar.refresh()
 
