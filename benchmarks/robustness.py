@@ -95,6 +95,23 @@ def shapes():
         cq.Workplane().box(40, 30, 4).faces(">Z").workplane().center(-17, 0).rect(6, 30).extrude(25)
         .edges("|Y").fillet(1.5).faces(">Z").workplane().hole(4)
     )
+    out["hollow_sphere"] = lambda: cq.Workplane().sphere(10).cut(cq.Workplane().sphere(8))
+    out["revolve_270"] = lambda: (
+        cq.Workplane("XZ").moveTo(3, 0).lineTo(8, 0).threePointArc((10, 4), (8, 8)).lineTo(3, 8).close()
+        .revolve(270, (0, 0, 0), (0, 1, 0))
+    )
+    out["dome_partial_revolve"] = lambda: (
+        cq.Workplane("XZ").moveTo(0, 0).lineTo(8, 0).threePointArc((5.66, 5.66), (0, 8)).close()
+        .revolve(200, (0, 0, 0), (0, 1, 0))
+    )
+    out["bottle"] = lambda: (
+        cq.Workplane().circle(10).extrude(30).faces(">Z").workplane().circle(4).extrude(8)
+        .faces("<Z").edges().fillet(2).faces(">Z").shell(-1)
+    )
+    out["spline_sweep_rect"] = lambda: (
+        cq.Workplane("YZ").rect(2, 1).sweep(
+            cq.Workplane("XY").spline([(0, 0), (10, 5), (20, -3), (30, 2)], includeCurrent=False))
+    )
     return out
 
 
