@@ -137,8 +137,16 @@ class QuadMesh:
         s = np.sort(self.quads, axis=1)
         if np.any(s[:, 1:] == s[:, :-1]):
             raise MeshingError("a quad repeats a node")
-        if self.edge_use.max() > 2:
-            raise MeshingError(f"{int((self.edge_use > 2).sum())} edges are shared by more than two quads")
+        over = self.edge_use > 2
+        if over.any():
+            # allowed only along the non-manifold edges of the CAD model the mesh came from
+            allowed = np.sort(np.asarray(self.info.get("nonmanifold_edges", []), dtype=np.int64).reshape(-1, 2), axis=1)
+            extra = self.edges[over]
+            if len(allowed):
+                known = {tuple(r) for r in allowed.tolist()}
+                extra = np.array([r for r in extra.tolist() if tuple(r) not in known]).reshape(-1, 2)
+            if len(extra):
+                raise MeshingError(f"{len(extra)} edges are shared by more than two quads")
         if closed and np.any(self.edge_use == 1):
             raise MeshingError(f"{int((self.edge_use == 1).sum())} open edges on a closed shell")
         sj = self.scaled_jacobian()

@@ -378,9 +378,11 @@ def mesh_model(
     # seams and poles of flattened faces leave unused nodes behind: drop them
     used = np.zeros(len(points), dtype=bool)
     used[quads.ravel()] = True
+    nonmanifold = np.array(_nonmanifold_edges(model, n, gid), dtype=np.int64).reshape(-1, 2)
     if not used.all():
         remap = np.cumsum(used) - 1
         points, quads = points[used], remap[quads]
+        nonmanifold = remap[nonmanifold]
     # what the geometry allows: a corner of angle a < 90 degrees leaves some quad there with
     # an angle of at most a, so no mesh of that face beats sin(a)
     bound = {}
@@ -400,6 +402,7 @@ def mesh_model(
             "size": float(size),
             "quality_bound": min(bound.values()) if bound else 1.0,
             "edge_segments": n.tolist(),
+            "nonmanifold_edges": nonmanifold.tolist(),
         },
     )
     timings["assemble"] = time.perf_counter() - t
@@ -414,6 +417,21 @@ def mesh_model(
     mesh.info["timings"] = timings
     mesh.info["seconds"] = time.perf_counter() - t0
     return mesh
+
+
+def _nonmanifold_edges(model: ob.BRepModel, n: np.ndarray, gid) -> list[list[int]]:
+    """Mesh edges ``[a, b]`` along CAD edges that more than two face sides use (a non-manifold
+    B-rep: three faces on an edge, a seam that is also another face's edge): more than two quads
+    share them by construction, and :meth:`QuadMesh.validate` lets them."""
+    out = []
+    for e in model.edges:
+        if e.degenerate:
+            continue
+        uses = sum(sum(1 for ei, _ in w if ei == e.index) for f in e.faces for w in model.faces[f].wires)
+        if uses > 2:
+            ids = [gid((e.index, j)) for j in range(int(n[e.index]) + 1)]
+            out.extend([a, b] for a, b in zip(ids[:-1], ids[1:]))
+    return out
 
 
 def _without_seams(model: ob.BRepModel, loops):

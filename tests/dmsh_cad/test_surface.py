@@ -267,3 +267,19 @@ def test_corner_angles_and_the_quality_bound_of_a_sharp_wedge():
     assert mesh.info["quality_bound"] == pytest.approx(math.sin(tip))
     # the mesh gets within reach of what the corner allows
     assert 0.5 * math.sin(tip) < mesh.quality()["min"] <= math.sin(tip) + 1e-6
+
+
+def test_nonmanifold_cad_edges_are_allowed_three_quads_and_nothing_else():
+    # a hole as wide as the wall it drills: the hole's seam is also an edge of two other faces
+    part = (
+        cq.Workplane().box(40, 30, 4).faces(">Z").workplane().center(-17, 0).rect(6, 30).extrude(25)
+        .edges("|Y").fillet(1.5).faces(">Z").workplane().hole(6)
+    )
+    mesh = mesh_shape(part, workers=1)
+    assert len(mesh.info["nonmanifold_edges"]) > 0
+    assert (mesh.edge_use > 2).sum() == len(mesh.info["nonmanifold_edges"])
+    mesh.validate(closed=True)
+    # the same mesh without the CAD's word for it is not valid
+    bare = dmsh_cad.QuadMesh(mesh.points, mesh.quads, mesh.face_ids, normals=mesh.normals)
+    with pytest.raises(dmsh_cad.MeshingError, match="more than two quads"):
+        bare.validate()
