@@ -1,4 +1,4 @@
-"""Robustness sweep: many kinds of CAD shape through ``mesh_shape``, one table row each.
+"""Robustness sweep: 32 kinds of CAD shape through ``mesh_shape``, one table row each.
 
 The shapes are made here with CadQuery/build123d to cover what real parts contain (spheres,
 tori, cones with apexes, B-spline lofts and sweeps, fillets and shells, bolt-hole flanges,
