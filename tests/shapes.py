@@ -98,6 +98,7 @@ def with_holes(draw, max_holes=4):
     outer = circle(n_outer, 1.0) if draw(st.booleans()) else square(max(3, n_outer // 4), 2.0) - 1.0
     holes, centres = [], []
     tries = 0
+    phases = []
     while len(holes) < k and tries < 200:
         tries += 1
         c = rng.uniform(-0.6, 0.6, 2)
@@ -107,10 +108,17 @@ def with_holes(draw, max_holes=4):
         if any(np.linalg.norm(c - c2) < r + r2 + 0.05 for c2, r2 in centres):
             continue
         centres.append((c, r))
-        holes.append(circle(draw(st.integers(4, 40)), r, c, phase=rng.random()))
+        phases.append(rng.random())
+        holes.append(circle(draw(st.integers(4, 40)), r, c, phase=phases[-1]))
     total = len(outer) + sum(len(h) for h in holes)
-    if total % 2:
-        outer = outer[:-1] if len(outer) > 6 else circle(len(outer) + 1, 1.0)
+    if total % 2 and not holes:  # only a circle's count can be odd
+        outer = circle(len(outer) + 1, 1.0)
+    elif total % 2:
+        # one more node on the last hole: dropping one from the outer loop (as this once did)
+        # cuts a chord into the clearance the holes were placed with (a hole 0.05 from a long
+        # coarse edge, which the fallback refuses: see the note of 2026-12-12)
+        (c, r), n = centres[-1], len(holes[-1])
+        holes[-1] = circle(n + 1, r, c, phase=phases[-1])
     return outer, holes
 
 
