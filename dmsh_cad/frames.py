@@ -204,7 +204,7 @@ def split_at_poles(model: BRepModel, face: int, loops, size: float):
         return None
     for uv, ks in loops:
         for p, (ei, _) in zip(uv, ks):
-            if not (edges[ei].seam or edges[ei].degenerate):
+            if ei != "v" and not (edges[ei].seam or edges[ei].degenerate):
                 other_v.append(p[1 - axis])
     if not other_v:
         return None
@@ -225,7 +225,7 @@ def split_at_poles(model: BRepModel, face: int, loops, size: float):
         # the seam nodes on each side of the pole, walking away from it
         def walk(step):
             out, i = [], i_d + step
-            while 0 <= i < len(ks) and edges[ks[i][0]].seam:
+            while 0 <= i < len(ks) and ks[i][0] != "v" and edges[ks[i][0]].seam:
                 out.append(i)
                 i += step
             return out

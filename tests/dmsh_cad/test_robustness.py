@@ -20,7 +20,7 @@ robustness = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(robustness)
 SHAPES = robustness.shapes()
 OPEN = {"open_face", "bspline_patch"}
-QUICK = ["sphere", "sphere_drilled", "cone_apex", "drill_point_hole", "vase_revolve", "pipe_tee", "capsule"]
+QUICK = ["sphere", "sphere_drilled", "sphere_bore_off_seam", "cone_apex", "drill_point_hole", "vase_revolve", "pipe_tee", "capsule"]
 
 
 def check(name):
