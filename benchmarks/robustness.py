@@ -1,4 +1,4 @@
-"""Robustness sweep: 34 kinds of CAD shape through ``mesh_shape``, one table row each.
+"""Robustness sweep: 36 kinds of CAD shape through ``mesh_shape``, one table row each.
 
 The shapes are made here with CadQuery/build123d to cover what real parts contain (spheres,
 tori, cones with apexes, B-spline lofts and sweeps, fillets and shells, bolt-hole flanges,
@@ -27,6 +27,8 @@ def shapes():
     out["sphere_drilled"] = lambda: cq.Workplane().sphere(10).cut(cq.Workplane("YZ").circle(2.5).extrude(20, both=True))
     out["sphere_bore_off_seam"] = lambda: cq.Workplane().sphere(10).cut(cq.Workplane("XZ").circle(2.5).extrude(20, both=True))
     out["sphere_offaxis_hole"] = lambda: cq.Workplane().sphere(10).cut(cq.Workplane().center(4, 3).circle(1.5).extrude(20, both=True))
+    out["sphere_hole_near_pole"] = lambda: cq.Workplane().sphere(10).cut(cq.Workplane().center(0, 1.5).circle(1).extrude(20))
+    out["cone_narrow"] = lambda: cq.Workplane().add(cq.Solid.makeCone(1, 0, 3))
     out["dome_on_cylinder"] = lambda: cq.Workplane().cylinder(20, 8).faces(">Z").workplane().sphere(8, centered=(True, True, True)).union(cq.Workplane().cylinder(20, 8))
     out["drill_point_hole"] = lambda: _drill_point(cq)
     out["hemisphere"] = lambda: cq.Workplane().sphere(10).intersect(cq.Workplane().box(30, 30, 15, centered=(True, True, False)))

@@ -24,9 +24,12 @@ import numpy as np
 import occ_bridge as ob
 from occ_bridge.model import BRepModel
 
-__all__ = ["BandFrame", "PolarFrame", "closed_face_quads", "is_closed_face", "periodic_axis", "split_at_poles"]
+__all__ = ["BandFrame", "PolarFrame", "fan_quads", "closed_face_quads", "is_closed_face", "periodic_axis", "split_at_poles"]
 
 THETA_MAX = 1.5 * np.pi
+#: below this sector angle the planar mesher covers the apex with one quad, whose two seam
+#: nodes are the same node: a narrow cone (half angle under about 22 degrees) is not developed
+THETA_MIN = 0.72 * np.pi
 MAX_DISTORTION = 6.0  # largest ratio of length scales over a polar frame (else: flattened)
 
 
@@ -93,6 +96,8 @@ class PolarFrame:
         if not (0.01 < s < 2.0):
             return None
         theta = float(min(2 * np.pi * s, THETA_MAX))
+        if theta < THETA_MIN:
+            return None
         # ln r from the far end down, r(far) = C(far) / theta (lengths about right there)
         inv = theta / np.maximum(C, 1e-300)
         seg = 0.5 * (inv[1:] + inv[:-1]) * np.diff(rho)
@@ -173,14 +178,19 @@ def split_at_poles(model: BRepModel, face: int, loops, size: float):
     """Cut a periodic face with one or two poles into a cap around each pole and the band
     between, along iso-lines through seam nodes.
 
-    A cap is meshed in its :class:`PolarFrame`, the band in UV like a cylinder's side; the cut
-    is a circle of new nodes (an even number, so both sides keep even totals) that only this
-    face sees. Used where one polar frame for the whole face would distort lengths too much (a
+    A cap is one ring around its pole, cut through the seam node nearest the pole (or a new
+    one on the seam), and becomes a fan of ``q`` quads, each over two of the ring's ``2 q``
+    nodes (``q`` from 2 to 4, so that the angles at the pole are near 90 degrees: 4 on a
+    sphere, 3 at a drill point); the band is meshed like a cylinder's side (its conformal band
+    frame). The cut is a circle of new nodes that only this face sees, an even number, so both
+    sides keep even totals. Used where one polar frame for the whole face would distort lengths too much (a
     long revolved profile that closes on its axis) or where a face has two poles and holes (a
     ball valve's ball, a sphere drilled across).
 
     Returns:
-        ``(caps, band, new_nodes)`` or ``None``: ``caps`` a list of ``(frame, [(uv, keys)])``,
+        ``(caps, band, new_nodes)`` or ``None``: ``caps`` a list of ``(pole key, ring keys,
+        ring UV)``, each cap one ring of ``2 q`` nodes around its pole meshed as ``q`` quads
+        (:func:`fan_quads`),
         ``band`` ``[(uv, keys), ...]`` (outer loop first), ``new_nodes`` ``(k, 2)`` UV of the
         cut nodes, named in keys as ``("v", i)``.
     """
@@ -234,41 +244,63 @@ def split_at_poles(model: BRepModel, face: int, loops, size: float):
         # or closer, where the cap's polar frame is still good
         va = {round(float(dist(uv[i][1 - axis])), 9): i for i in fwd}
         vb = {round(float(dist(uv[i][1 - axis])), 9): i for i in back}
-        both = sorted(x for x in va if x in vb and 0 < x < 0.999 * nearest)
+        both = sorted(x for x in va if x in vb and 0 < x <= 0.6 * nearest)
+        if not both and fwd and back:
+            # no seam node close enough to the pole: a new one on the seam (both sides; the
+            # seam is this face's alone, and a node on it adds two to the total: parity holds)
+            x = 0.6 * nearest
+            ja = next((j for j, i in enumerate(fwd) if dist(uv[i][1 - axis]) > x), None)
+            jb = next((j for j, i in enumerate(back) if dist(uv[i][1 - axis]) > x), None)
+            if ja is None or jb is None or ja == 0:
+                return None
+            key = ("v", len(new_nodes))
+            p_a = uv[fwd[ja - 1]].copy()
+            p_a[1 - axis] = v_pole + sgn * x
+            p_b = uv[back[max(jb - 1, 0)]].copy()
+            p_b[1 - axis] = v_pole + sgn * x
+            new_nodes.append(p_a.copy())
+            # insert after fwd[ja-1] (side A runs away from the pole) and before back[jb-1]
+            # (side B runs toward it in loop order; before the pole line where jb is 0)
+            at_a, at_b = fwd[ja - 1] + 1, (back[jb - 1] if jb > 0 else i_d)
+            uv = np.concatenate([uv[:at_b], p_b[None], uv[at_b:at_a], p_a[None], uv[at_a:]])
+            ks = ks[:at_b] + [key] + ks[at_b:at_a] + [key] + ks[at_a:]
+            i_d += 1
+            va = {round(float(dist(uv[i][1 - axis])), 9): i for i in range(i_d + 1, len(ks)) if ks[i] == key}
+            vb = {round(float(dist(uv[i][1 - axis])), 9): i for i in range(0, i_d) if ks[i] == key}
+            both = sorted(x for x in va if x in vb)
         if not both:
             return None
-        target = 0.6 * nearest
-        frame = None
-        for x in sorted(both, key=lambda x: abs(x - target)):
-            v_cut = v_pole + sgn * x
-            ia, ib = va[x], vb[x]
-            cap_uv_idx = list(range(i_d + 1, ia + 1))
-            # the cut circle, from the side-A node back to the side-B node (cap order)
-            u_a, u_b = uv[ia][axis], uv[ib][axis]
-            frame = PolarFrame.build(model, face, axis, lo, period, v_pole, v_cut, uv[[*cap_uv_idx, ib]])
-            if frame is not None:
-                break
-        if frame is None:
+        # the cap is one ring: cut at the seam node nearest the pole
+        x = both[0]
+        v_cut = v_pole + sgn * x
+        ia, ib = va[x], vb[x]
+        u_a, u_b = uv[ia][axis], uv[ib][axis]
+        ring3 = ob.uv_to_xyz(model, face, _iso(axis, np.linspace(lo, lo + period, 33), v_cut))
+        C = float(np.linalg.norm(np.diff(ring3, axis=0), axis=1).sum())
+        rho = float(np.linalg.norm(ob.uv_to_xyz(model, face, uv[[ia]])[0] - ob.uv_to_xyz(model, face, uv[[i_d + 1]])[0]))
+        if not (rho > 0 and C > 0):
             return None
-        C = float(np.linalg.norm(np.diff(ob.uv_to_xyz(model, face, _iso(axis, np.linspace(lo, lo + period, 33), v_cut)), axis=0), axis=1).sum())
-        k = max(4, 2 * int(round(C / size / 2)))
+        # q quads around the pole, each over two cut segments: 2 pi s / q near 90 degrees
+        q = int(np.clip(round(4 * C / (2 * np.pi * rho)), 2, 4))
+        k = 2 * q
         base = len(new_nodes)
         us = u_b + (u_a - u_b) * np.arange(1, k) / k  # from side B to side A (the pole line's way)
-        new_nodes.extend(_iso(axis, us, v_cut))
-        cut_keys = [("v", base + j) for j in range(k - 1)]
         cut_uv = _iso(axis, us, v_cut)
-        # cap: side A up from the pole to the cut, the cut back to side B, side B down
-        cap_uv = np.concatenate([uv[i_d + 1 : ia + 1], cut_uv[::-1], uv[ib:i_d]])
-        cap_keys = ks[i_d + 1 : ia + 1] + cut_keys[::-1] + ks[ib:i_d]
-        caps.append((frame, [(cap_uv, cap_keys)]))
+        new_nodes.extend(cut_uv)
+        cut_keys = [("v", base + j) for j in range(k - 1)]
+        caps.append((ks[i_d + 1], [ks[ia]] + cut_keys, np.concatenate([uv[[ia]], cut_uv])))
         # the band keeps the rest, with the cut where the pole was
         uv = np.concatenate([uv[: ib + 1], cut_uv, uv[ia:]])
         ks = ks[: ib + 1] + cut_keys + ks[ia:]
         loops[li] = (uv, ks)
-    for frame, cl in caps:
-        cuv = cl[0][0]
-        frame.orient = 1 if (_area(cuv) > 0) == (_area(frame.to_xy(cuv)) > 0) else -1
     return caps, loops, np.array(new_nodes).reshape(-1, 2)
+
+
+def fan_quads(pole: int, ring: list[int]) -> np.ndarray:
+    """``(q, 4)`` quads of a pole and its ring of ``2 q`` nodes: ``(pole, r[2i], r[2i+1],
+    r[2i+2])``."""
+    k = len(ring)
+    return np.array([[pole, ring[2 * i], ring[2 * i + 1], ring[(2 * i + 2) % k]] for i in range(k // 2)], dtype=np.int64)
 
 
 def _iso(axis, us, v):

@@ -23,7 +23,7 @@ import occ_bridge as ob
 from agents.geometry.loops import loop_defects, signed_area
 
 from .errors import GeometryError, MeshingError, OptionError
-from .frames import BandFrame, PolarFrame, closed_face_quads, is_closed_face, periodic_axis, split_at_poles
+from .frames import BandFrame, PolarFrame, closed_face_quads, fan_quads, is_closed_face, periodic_axis, split_at_poles
 from .mesh import QuadMesh
 from .parity import fix_parity
 from .planar import AUTO_ACCEPT, AUTO_ORDER, METHOD_NAMES, METHODS, Method, run_methods_many
@@ -144,7 +144,7 @@ def mesh_model(
     # frame; for a face with one pole or apex its polar frame; for a face whose polar frame
     # would be poor, caps in polar frames and the band between in UV; else (a pole on a face
     # without seam) its 3D boundary projected on the plane across its mean normal
-    jobs, frames, closed, block_face = [], {}, [], []
+    jobs, frames, closed, block_face, fans = [], {}, [], [], []
 
     def prepare(face, kind, a, b, loops, to2d):
         """A block's planar loops (or GeometryError where they are not simple there)."""
@@ -221,10 +221,11 @@ def mesh_model(
                 caps, band, cut_uv = split
                 base = len(virtual)
                 renum = lambda ks, base=base: [("v", base + j) if ei == "v" else (ei, j) for ei, j in ks]  # noqa: E731
-                blocks_ = [polar_block(f.index, pf, [(uv, renum(ks)) for uv, ks in cl]) for pf, cl in caps]
-                blocks_.append(uv_block(f.index, [(uv, renum(ks)) for uv, ks in band]))
+                band_block = uv_block(f.index, [(uv, renum(ks)) for uv, ks in band])
                 virtual.extend(ob.uv_to_xyz(model, f.index, cut_uv))
-                register(blocks_)
+                register([band_block])
+                for pole_key, ring, ring_uv in caps:
+                    fans.append((f.index, pole_key, renum(ring), ring_uv))
                 continue
         except GeometryError as exc:
             first_error = exc
@@ -333,7 +334,39 @@ def mesh_model(
                  "min_quality": float(sj.min()), "mean_quality": float(sj.mean()),
                  "seconds": time.perf_counter() - tc, "tried": []}
         results.append((face, None, (q, xyz, nrm), block))
+    for face, pole_key, ring, ring_uv in fans:
+        # a pole's cap: q quads over its ring, all nodes global already
+        tc = time.perf_counter()
+        q = fan_quads(gid(pole_key), [gid(k) for k in ring])
+        p = edge_xyz[q]
+        # the surface's whole angle around the pole (2 pi s; under 2 pi at a cone's tip) is
+        # shared by at least two quads: none beats sin(angle / 2) there
+        a, b = p[:, 1] - p[:, 0], p[:, 3] - p[:, 0]
+        total = float(np.arccos(np.clip((a * b).sum(1) / np.linalg.norm(a, axis=1) / np.linalg.norm(b, axis=1), -1, 1)).sum())
+        rn = ob.surface_normals(model, face, ring_uv)
+        g = np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 1])
+        if float(np.einsum("ij,j->", g, rn.mean(axis=0))) < 0:
+            q = q[:, ::-1].copy()
+        where = {k: i for i, k in enumerate(gid(k) for k in ring)}
+        cn = np.full((len(q), 4, 3), np.nan)
+        for r_, quad in enumerate(q):
+            for c_, node in enumerate(quad):
+                if node in where:
+                    cn[r_, c_] = rn[where[node]]
+        sj = _sj3(edge_xyz, cn, q)
+        cn = _fill_pole_normals(edge_xyz, cn, q)
+        results.append((face, None, (q, cn), {"method": "fan", "steps": len(q), "boundary_nodes": len(ring) + 1,
+                        "min_quality": float(sj.min()), "mean_quality": float(sj.mean()),
+                        "seconds": time.perf_counter() - tc, "tried": [], "frame": "fan",
+                        "pole_bound": float(np.sin(min(np.pi / 2, total / 2)))}))
     for bid, xy, quads, block in results:
+        if block.get("method") == "fan":
+            q, cn = quads
+            all_quads.append(q)
+            all_normals.append(cn)
+            all_fids.append(np.full(len(q), bid, dtype=np.int64))
+            blocks.append(dict(block, face=bid, min_quality_3d=block["min_quality"]))
+            continue
         if block.get("method") == "cubed-sphere":
             face = bid  # a closed face has no planar block: its entry carries the face
             (q, xyz, nrm), nb, keys = quads, 0, []
@@ -389,6 +422,9 @@ def mesh_model(
     for f in model.faces:
         angs = [a for _, a in _wrap(lambda f=f: ob.corner_angles(model, f.index)) if a < np.pi / 2]
         bound[f.index] = float(np.sin(min(angs))) if angs else 1.0
+    for b in blocks:
+        if "pole_bound" in b:
+            bound[b["face"]] = min(bound[b["face"]], b["pole_bound"])
     for b in blocks:
         b["corner_bound"] = bound[b["face"]]
     mesh = QuadMesh(
@@ -446,16 +482,13 @@ def _without_seams(model: ob.BRepModel, loops):
     return out
 
 
-def _sj3(xyz: np.ndarray, nrm: np.ndarray, quads: np.ndarray) -> np.ndarray:
-    """3D scaled Jacobian along per-node (or per-corner) normals; a NaN normal (a pole) is
-    replaced by the quad's own normal, turned to agree with its other corners'."""
-    from agents.geometry.quality import scaled_jacobian_3d
-
-    cn = nrm[quads] if nrm.ndim == 2 else nrm
+def _fill_pole_normals(xyz, cn, quads):
+    """Per-corner normals with each NaN (a pole) replaced by its quad's own normal, turned to
+    agree with the quad's other corners."""
+    cn = cn.copy()
     bad = np.isnan(cn[..., 0])
-    if bad.any():
-        cn = cn.copy()
-        rows = np.flatnonzero(bad.any(axis=1))
+    rows = np.flatnonzero(bad.any(axis=1))
+    if len(rows):
         p = xyz[quads[rows]]
         g = np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 1])
         g /= np.maximum(np.linalg.norm(g, axis=1), 1e-300)[:, None]
@@ -463,6 +496,17 @@ def _sj3(xyz: np.ndarray, nrm: np.ndarray, quads: np.ndarray) -> np.ndarray:
         g[(g * ref).sum(axis=1) < 0] *= -1
         r_pos, c_idx = np.nonzero(bad[rows])
         cn[rows[r_pos], c_idx] = g[r_pos]
+    return cn
+
+
+def _sj3(xyz: np.ndarray, nrm: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """3D scaled Jacobian along per-node (or per-corner) normals; a NaN normal (a pole) is
+    replaced by the quad's own normal, turned to agree with its other corners'."""
+    from agents.geometry.quality import scaled_jacobian_3d
+
+    cn = nrm[quads] if nrm.ndim == 2 else nrm
+    if np.isnan(cn[..., 0]).any():
+        cn = _fill_pole_normals(xyz, cn, quads)
     return scaled_jacobian_3d(xyz, quads, cn)
 
 

@@ -20,7 +20,7 @@ robustness = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(robustness)
 SHAPES = robustness.shapes()
 OPEN = {"open_face", "bspline_patch"}
-QUICK = ["sphere", "sphere_drilled", "sphere_bore_off_seam", "cone_apex", "drill_point_hole", "vase_revolve", "pipe_tee", "capsule"]
+QUICK = ["sphere", "sphere_drilled", "sphere_bore_off_seam", "sphere_hole_near_pole", "cone_narrow", "cone_apex", "drill_point_hole", "vase_revolve", "pipe_tee", "capsule"]
 
 
 def check(name):
@@ -46,8 +46,11 @@ def test_every_shape(name):
 
 
 def test_a_drilled_sphere_is_cut_into_caps_and_a_band():
+    """Both poles get a fan cap, the rest is a conformal band."""
     mesh = check("sphere_drilled")
     frames = sorted(b["frame"] for b in mesh.info["blocks"] if b["face"] == 0)
-    assert frames == ["band", "polar", "polar"] or frames == ["polar", "polar", "uv"]
+    assert frames == ["band", "fan", "fan"]
+    fans = [b for b in mesh.info["blocks"] if b["frame"] == "fan"]
+    assert all(b["steps"] == 4 for b in fans)  # four quads of about 90 degrees at each pole
     # the cut circles' nodes lie on the sphere
     np.testing.assert_allclose(np.linalg.norm(mesh.points[np.unique(mesh.quads[mesh.face_ids == 0])], axis=1), 10, atol=1e-6)
