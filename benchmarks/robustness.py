@@ -1,4 +1,4 @@
-"""Robustness sweep: 36 kinds of CAD shape through ``mesh_shape``, one table row each.
+"""Robustness sweep: 38 kinds of CAD shape through ``mesh_shape``, one table row each.
 
 The shapes are made here with CadQuery/build123d to cover what real parts contain (spheres,
 tori, cones with apexes, B-spline lofts and sweeps, fillets and shells, bolt-hole flanges,
@@ -29,6 +29,14 @@ def shapes():
     out["sphere_offaxis_hole"] = lambda: cq.Workplane().sphere(10).cut(cq.Workplane().center(4, 3).circle(1.5).extrude(20, both=True))
     out["sphere_hole_near_pole"] = lambda: cq.Workplane().sphere(10).cut(cq.Workplane().center(0, 1.5).circle(1).extrude(20))
     out["cone_narrow"] = lambda: cq.Workplane().add(cq.Solid.makeCone(1, 0, 3))
+    out["closed_revolve_long"] = lambda: (
+        cq.Workplane("XZ").spline([(0, 0), (2, 4), (2, 76), (0, 80)], includeCurrent=False).close()
+        .revolve(360, (0, 0, 0), (0, 1, 0))
+    )
+    out["closed_revolve_peanut"] = lambda: (
+        cq.Workplane("XZ").spline([(0, 0), (6, 5), (3, 12), (6, 19), (0, 24)], includeCurrent=False).close()
+        .revolve(360, (0, 0, 0), (0, 1, 0))
+    )
     out["dome_on_cylinder"] = lambda: cq.Workplane().cylinder(20, 8).faces(">Z").workplane().sphere(8, centered=(True, True, True)).union(cq.Workplane().cylinder(20, 8))
     out["drill_point_hole"] = lambda: _drill_point(cq)
     out["hemisphere"] = lambda: cq.Workplane().sphere(10).intersect(cq.Workplane().box(30, 30, 15, centered=(True, True, False)))

@@ -217,7 +217,10 @@ def split_at_poles(model: BRepModel, face: int, loops, size: float):
             if ei != "v" and not (edges[ei].seam or edges[ei].degenerate):
                 other_v.append(p[1 - axis])
     if not other_v:
-        return None
+        if len(infos) != 2:
+            return None
+        # a closed face (seams and two poles only): the caps stay clear of the middle
+        other_v = [0.5 * (infos[0][3] + infos[1][3])]
     other_v = np.array(other_v)
     for d, (axis, lo, period, v_pole, v_far) in zip(degen, infos):
         # the loop holding the pole, rolled so that the pole sits in its middle

@@ -201,10 +201,31 @@ def mesh_model(
         )
 
     for f in model.faces:
-        if is_closed_face(model, f.index):
-            closed.append(f.index)  # a whole sphere: meshed in 3D below
-            continue
         loops = ob.face_uv_loops(model, f.index, params)
+        if is_closed_face(model, f.index):
+            # a whole sphere: a cubed sphere cast on it, unless that is poor (a long or
+            # non-star-shaped closed face): then fans at its poles and a band between
+            cs = _wrap(lambda f=f: closed_face_quads(model, f.index, size))
+            cs_min = float(_sj3(cs[0], cs[2], cs[1]).min())
+            split = None
+            if cs_min < AUTO_ACCEPT:
+                split = _wrap(lambda f=f, loops=loops: split_at_poles(model, f.index, loops, size))
+            if split is None:
+                closed.append((f.index, cs))
+                continue
+            caps, band, cut_uv = split
+            base = len(virtual)
+            renum = lambda ks, base=base: [("v", base + j) if ei == "v" else (ei, j) for ei, j in ks]  # noqa: E731
+            try:
+                band_block = uv_block(f.index, [(uv, renum(ks)) for uv, ks in band])
+            except GeometryError:
+                closed.append((f.index, cs))
+                continue
+            virtual.extend(ob.uv_to_xyz(model, f.index, cut_uv))
+            register([band_block])
+            for pole_key, ring, ring_uv in caps:
+                fans.append((f.index, pole_key, renum(ring), ring_uv))
+            continue
         poles = any(model.edges[ei].degenerate for w in f.wires for ei, _ in w)
         # the frames to try, best first; the plane across the mean normal is the last resort
         first_error = None
@@ -326,11 +347,10 @@ def mesh_model(
         return q, xyz, corner_n, nb, keys
 
     jobs_by_block = {job[0]: job for job in jobs}
-    for face in closed:
+    for face, (xyz, q, nrm, _) in closed:
         tc = time.perf_counter()
-        xyz, q, nrm, _ = _wrap(lambda face=face: closed_face_quads(model, face, size))
         sj = _sj3(xyz, nrm, q)
-        block = {"method": "cubed-sphere", "steps": 0, "boundary_nodes": 0,
+        block = {"method": "cubed-sphere", "frame": "cubed-sphere", "steps": 0, "boundary_nodes": 0,
                  "min_quality": float(sj.min()), "mean_quality": float(sj.mean()),
                  "seconds": time.perf_counter() - tc, "tried": []}
         results.append((face, None, (q, xyz, nrm), block))

@@ -40,7 +40,7 @@ def ogrid(points: np.ndarray, loop: np.ndarray, *, corner_tol: float = np.deg2ra
     if n < 8 or n % 2:
         return None
     B = points[loop]
-    if signed_area(B) <= 0:
+    if not np.all(np.isfinite(B)) or signed_area(B) <= 0:
         return None
     ang = interior_angles(B)
     if np.any(np.abs(ang - np.pi) > corner_tol):
@@ -94,11 +94,13 @@ def _relax(P, Q, n_fixed, iterations=20):
 
 
 def _centroid(B):
-    x, y = B[:, 0], B[:, 1]
+    """Area centroid of a polygon (taken about its first vertex: exact far from the origin)."""
+    o = B[0]
+    x, y = B[:, 0] - o[0], B[:, 1] - o[1]
     xn, yn = np.roll(x, -1), np.roll(y, -1)
     cr = x * yn - xn * y
     A = cr.sum() / 2
-    return np.array([((x + xn) * cr).sum(), ((y + yn) * cr).sum()]) / (6 * A)
+    return o + np.array([((x + xn) * cr).sum(), ((y + yn) * cr).sum()]) / (6 * A)
 
 
 def _ogrid_once(points, loop, k1, C):

@@ -20,7 +20,7 @@ robustness = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(robustness)
 SHAPES = robustness.shapes()
 OPEN = {"open_face", "bspline_patch"}
-QUICK = ["sphere", "sphere_drilled", "sphere_bore_off_seam", "sphere_hole_near_pole", "cone_narrow", "cone_apex", "drill_point_hole", "vase_revolve", "pipe_tee", "capsule"]
+QUICK = ["sphere", "sphere_drilled", "sphere_bore_off_seam", "sphere_hole_near_pole", "cone_narrow", "closed_revolve_long", "cone_apex", "drill_point_hole", "vase_revolve", "pipe_tee", "capsule"]
 
 
 def check(name):
