@@ -80,15 +80,10 @@ class PolarFrame:
         # tables along the profile, dense near the pole
         t = np.linspace(0.0, 1.0, 241)[1:] ** 2
         v = v_pole + (v_far - v_pole) * t
-        us = lo + period * (np.arange(8) + 0.5) / 8
-        P = np.array([[uu, vv] for vv in v for uu in us]) if axis == 0 else np.array([[vv, uu] for vv in v for uu in us])
-        G = ob.surface_metric(model, face, P).reshape(len(v), len(us), 2, 2)
-        g_along = np.sqrt(np.maximum(G[..., 1 - axis, 1 - axis], 0)).mean(axis=1)
-        g_around = np.sqrt(np.maximum(G[..., axis, axis], 0)).mean(axis=1)
+        g_along, C = _profile(model, face, axis, lo, period, v)
         dv = np.abs(np.diff(np.r_[v_pole, v]))
         ga = np.r_[g_along[0], g_along]
         rho = np.cumsum(0.5 * (ga[1:] + ga[:-1]) * dv)
-        C = period * g_around
         if not (np.all(np.isfinite(rho)) and rho[-1] > 0 and C[-1] > 0):
             return None
         k = min(4, len(rho) - 1)
@@ -151,6 +146,18 @@ class PolarFrame:
             keep = [i for i, (ei, _) in enumerate(keys) if not self.model.edges[ei].degenerate]
             out.append((self.to_xy(uv[keep]), [keys[i] for i in keep], uv[keep]))
         return out
+
+
+def _profile(model, face, axis, lo, period, v):
+    """Along a periodic face at the iso-lines ``v`` (``axis``: the periodic direction):
+    ``|dS/dv|`` averaged around, and the circumference ``C``; both ``(len(v),)``."""
+    us = lo + period * (np.arange(8) + 0.5) / 8
+    uu, vv = np.meshgrid(us, v)
+    P = np.column_stack([uu.ravel(), vv.ravel()] if axis == 0 else [vv.ravel(), uu.ravel()])
+    G = ob.surface_metric(model, face, P).reshape(len(v), len(us), 2, 2)
+    g_along = np.sqrt(np.maximum(G[..., 1 - axis, 1 - axis], 0)).mean(axis=1)
+    C = period * np.sqrt(np.maximum(G[..., axis, axis], 0)).mean(axis=1)
+    return g_along, C
 
 
 def _pole_line(model, face, loops, edge):
@@ -403,11 +410,7 @@ class BandFrame:
         if not (period > 0 and v1 > v0):
             return None
         v = np.linspace(v0, v1, 161)
-        us = lo + period * (np.arange(8) + 0.5) / 8
-        P = np.array([[uu, vv] for vv in v for uu in us]) if axis == 0 else np.array([[vv, uu] for vv in v for uu in us])
-        G = ob.surface_metric(model, face, P).reshape(len(v), len(us), 2, 2)
-        g_along = np.sqrt(np.maximum(G[..., 1 - axis, 1 - axis], 0)).mean(axis=1)
-        C = period * np.sqrt(np.maximum(G[..., axis, axis], 0)).mean(axis=1)
+        g_along, C = _profile(model, face, axis, lo, period, v)
         if not (np.all(np.isfinite(C)) and C.min() > 1e-9 * max(C.max(), 1e-300)):
             return None
         width = float(np.mean(C))

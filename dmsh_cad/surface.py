@@ -200,6 +200,21 @@ def mesh_model(
             lambda uv, ks, o=origin, fr=frame: (edge_xyz[[gid(k) for k in ks]] - o) @ fr[:2].T,
         )
 
+    def register_split(face, split):
+        """The band of :func:`split_at_poles` as a planar block (GeometryError where its loops
+        are not simple) and each cap as a fan; the cut's nodes get global ids."""
+        caps, band, cut_uv = split
+        base = len(virtual)
+
+        def renum(ks):
+            return [("v", base + j) if ei == "v" else (ei, j) for ei, j in ks]
+
+        band_block = uv_block(face, [(uv, renum(ks)) for uv, ks in band])
+        virtual.extend(ob.uv_to_xyz(model, face, cut_uv))
+        register([band_block])
+        for pole_key, ring, ring_uv in caps:
+            fans.append((face, pole_key, renum(ring), ring_uv))
+
     for f in model.faces:
         loops = ob.face_uv_loops(model, f.index, params)
         if is_closed_face(model, f.index):
@@ -210,21 +225,13 @@ def mesh_model(
             split = None
             if cs_min < AUTO_ACCEPT:
                 split = _wrap(lambda f=f, loops=loops: split_at_poles(model, f.index, loops, size))
-            if split is None:
-                closed.append((f.index, cs))
-                continue
-            caps, band, cut_uv = split
-            base = len(virtual)
-            renum = lambda ks, base=base: [("v", base + j) if ei == "v" else (ei, j) for ei, j in ks]  # noqa: E731
             try:
-                band_block = uv_block(f.index, [(uv, renum(ks)) for uv, ks in band])
+                if split is not None:
+                    register_split(f.index, split)
+                    continue
             except GeometryError:
-                closed.append((f.index, cs))
-                continue
-            virtual.extend(ob.uv_to_xyz(model, f.index, cut_uv))
-            register([band_block])
-            for pole_key, ring, ring_uv in caps:
-                fans.append((f.index, pole_key, renum(ring), ring_uv))
+                pass
+            closed.append((f.index, cs))
             continue
         poles = any(model.edges[ei].degenerate for w in f.wires for ei, _ in w)
         # the frames to try, best first; the plane across the mean normal is the last resort
@@ -239,14 +246,7 @@ def mesh_model(
                 continue
             split = _wrap(lambda f=f, loops=loops: split_at_poles(model, f.index, loops, size))
             if split is not None:
-                caps, band, cut_uv = split
-                base = len(virtual)
-                renum = lambda ks, base=base: [("v", base + j) if ei == "v" else (ei, j) for ei, j in ks]  # noqa: E731
-                band_block = uv_block(f.index, [(uv, renum(ks)) for uv, ks in band])
-                virtual.extend(ob.uv_to_xyz(model, f.index, cut_uv))
-                register([band_block])
-                for pole_key, ring, ring_uv in caps:
-                    fans.append((f.index, pole_key, renum(ring), ring_uv))
+                register_split(f.index, split)
                 continue
         except GeometryError as exc:
             first_error = exc
