@@ -13,6 +13,11 @@ that have no boundary at all.
   3 pi / 2)``: the seam's two sides are its straight sides (same node ids, so the mesh closes
   across them) and the pole is its corner. A cone's tip is then meshed isometrically; a sphere's
   pole gets three quads of 120 degrees.
+* :func:`split_at_poles` — where a polar frame would be poor (a long revolved profile closing on
+  its axis, a narrow cone) or a face has two poles and holes (a drilled sphere): a fan of quads
+  around each pole (:func:`fan_quads`) and the rest of the face as a band.
+* :class:`BandFrame` — a periodic band whose circumference changes along it (a frustum, a
+  revolved profile, the band between fans): conformal on surfaces of revolution.
 * :func:`closed_face_quads` — a face bounded by nothing but seams and poles (a whole sphere,
   a closed B-spline blob): a cubed-sphere grid cast onto the surface from its centre.
 """
@@ -30,7 +35,7 @@ THETA_MAX = 1.5 * np.pi
 #: below this sector angle the planar mesher covers the apex with one quad, whose two seam
 #: nodes are the same node: a narrow cone (half angle under about 22 degrees) is not developed
 THETA_MIN = 0.72 * np.pi
-MAX_DISTORTION = 6.0  # largest ratio of length scales over a polar frame (else: flattened)
+MAX_DISTORTION = 6.0  # largest ratio of length scales over a polar frame (else: fans and a band)
 
 
 def is_closed_face(model: BRepModel, face: int) -> bool:
@@ -138,13 +143,13 @@ class PolarFrame:
         v = np.interp(r, self.r_tab, self.v_tab)
         return np.column_stack([u, v]) if self.axis == 0 else np.column_stack([v, u])
 
-    def loops_2d(self, loops):
-        """The face's loops in the frame, without the degenerate edge's node (the pole is the
-        seam's end node already): ``[(xy, keys), ...]``."""
+    def without_pole(self, loops):
+        """The face's loops without the degenerate edge's node (the pole is the seam's end node
+        already, and both are the frame's origin): ``[(uv, keys), ...]``."""
         out = []
         for uv, keys in loops:
             keep = [i for i, (ei, _) in enumerate(keys) if not self.model.edges[ei].degenerate]
-            out.append((self.to_xy(uv[keep]), [keys[i] for i in keep], uv[keep]))
+            out.append((uv[keep], [keys[i] for i in keep]))
         return out
 
 

@@ -242,7 +242,7 @@ def mesh_model(
                 continue
             polar = _wrap(lambda f=f, loops=loops: PolarFrame.for_face(model, f.index, loops))
             if polar is not None:
-                register([polar_block(f.index, polar, [(uv, ks) for _, ks, uv in polar.loops_2d(loops)])])
+                register([polar_block(f.index, polar, polar.without_pole(loops))])
                 continue
             split = _wrap(lambda f=f, loops=loops: split_at_poles(model, f.index, loops, size))
             if split is not None:
