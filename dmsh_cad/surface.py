@@ -235,21 +235,34 @@ def mesh_model(
             continue
         poles = any(model.edges[ei].degenerate for w in f.wires for ei, _ in w)
         # the frames to try, best first; the plane across the mean normal is the last resort
-        first_error = None
-        try:
-            if not poles:
-                register([uv_block(f.index, loops)])
-                continue
-            polar = _wrap(lambda f=f, loops=loops: PolarFrame.for_face(model, f.index, loops))
-            if polar is not None:
-                register([polar_block(f.index, polar, polar.without_pole(loops))])
-                continue
-            split = _wrap(lambda f=f, loops=loops: split_at_poles(model, f.index, loops, size))
-            if split is not None:
-                register_split(f.index, split)
-                continue
-        except GeometryError as exc:
-            first_error = exc
+        def polar_try(f=f, loops=loops):
+            pf = PolarFrame.for_face(model, f.index, loops)
+            if pf is None:
+                return False
+            register([polar_block(f.index, pf, pf.without_pole(loops))])
+            return True
+
+        def split_try(f=f, loops=loops):
+            sp = split_at_poles(model, f.index, loops, size)
+            if sp is None:
+                return False
+            register_split(f.index, sp)
+            return True
+
+        def uv_try(f=f, loops=loops):
+            register([uv_block(f.index, loops)])
+            return True
+
+        first_error, done = None, False
+        for attempt in (polar_try, split_try) if poles else (uv_try,):
+            try:
+                if _wrap(attempt):
+                    done = True
+                    break
+            except GeometryError as exc:  # its loops are not simple there: the next frame
+                first_error = first_error or exc
+        if done:
+            continue
         try:
             register([flat_block(f.index, loops)])
         except GeometryError:
