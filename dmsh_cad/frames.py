@@ -243,18 +243,14 @@ def split_at_poles(model: BRepModel, face: int, loops, size: float):
         uv, ks = np.roll(uv, shift, axis=0), ks[-shift:] + ks[:-shift] if shift else ks
         i_d = len(ks) // 2
         sgn = 1.0 if v_far > v_pole else -1.0
-        dist = lambda vv: sgn * (vv - v_pole)  # noqa: E731 - distance from the pole in v
+        def dist(vv, sgn=sgn, v_pole=v_pole):
+            return sgn * (vv - v_pole)  # distance from the pole in v
+
         nearest = float(dist(other_v).min())
         if nearest <= 0:
             return None
         # the seam nodes on each side of the pole, walking away from it
-        def walk(step):
-            out, i = [], i_d + step
-            while 0 <= i < len(ks) and ks[i][0] != "v" and edges[ks[i][0]].seam:
-                out.append(i)
-                i += step
-            return out
-        fwd, back = walk(1), walk(-1)
+        fwd, back = _seam_run(edges, ks, i_d, 1), _seam_run(edges, ks, i_d, -1)
         # cut through a seam node present on both sides, 0.6 of the way to the nearest other node
         # or closer, where the cap's polar frame is still good
         va = {round(float(dist(uv[i][1 - axis])), 9): i for i in fwd}
@@ -309,6 +305,15 @@ def split_at_poles(model: BRepModel, face: int, loops, size: float):
         ks = ks[: ib + 1] + cut_keys + ks[ia:]
         loops[li] = (uv, ks)
     return caps, loops, np.array(new_nodes).reshape(-1, 2)
+
+
+def _seam_run(edges, keys, start, step) -> list[int]:
+    """Indices of the seam nodes next to ``start`` in a loop's ``keys``, walking by ``step``."""
+    out, i = [], start + step
+    while 0 <= i < len(keys) and keys[i][0] != "v" and edges[keys[i][0]].seam:
+        out.append(i)
+        i += step
+    return out
 
 
 def fan_quads(pole: int, ring: list[int]) -> np.ndarray:

@@ -149,11 +149,13 @@ def wire_minimum(model: BRepModel, n: np.ndarray, least: int = 4) -> np.ndarray:
             es = [ei for ei, _ in w if not model.edges[ei].degenerate]
             if not es:
                 continue
-            total = lambda: sum(int(n[ei]) for ei in es)  # noqa: E731 - seams are listed twice
+            total = sum(int(n[ei]) for ei in es)
             uniq = sorted(set(es), key=lambda ei: -model.edges[ei].length / max(n[ei], 1))
             k = 0
-            while total() < least:
-                n[uniq[k % len(uniq)]] += 1
+            while total < least:
+                e = uniq[k % len(uniq)]
+                n[e] += 1
+                total += es.count(e)  # a seam is listed twice: one more segment, two more nodes
                 k += 1
     return n
 

@@ -23,7 +23,15 @@ import occ_bridge as ob
 from agents.geometry.loops import loop_defects, signed_area
 
 from .errors import GeometryError, MeshingError, OptionError
-from .frames import BandFrame, PolarFrame, closed_face_quads, fan_quads, is_closed_face, periodic_axis, split_at_poles
+from .frames import (
+    BandFrame,
+    PolarFrame,
+    closed_face_quads,
+    fan_quads,
+    is_closed_face,
+    periodic_axis,
+    split_at_poles,
+)
 from .mesh import QuadMesh
 from .parity import fix_parity
 from .planar import AUTO_ACCEPT, AUTO_ORDER, METHOD_NAMES, METHODS, Method, run_methods_many
@@ -220,10 +228,12 @@ def mesh_model(
         if is_closed_face(model, f.index):
             # a whole sphere: a cubed sphere cast on it, unless that is poor (a long or
             # non-star-shaped closed face): then fans at its poles and a band between
+            tc = time.perf_counter()
             cs = _wrap(lambda f=f: closed_face_quads(model, f.index, size))
-            cs_min = float(_sj3(cs[0], cs[2], cs[1]).min())
+            cs_sj = _sj3(cs[0], cs[2], cs[1])
+            cs = (*cs[:3], cs_sj, time.perf_counter() - tc)
             split = None
-            if cs_min < AUTO_ACCEPT:
+            if cs_sj.min() < AUTO_ACCEPT:
                 split = _wrap(lambda f=f, loops=loops: split_at_poles(model, f.index, loops, size))
             try:
                 if split is not None:
@@ -360,13 +370,21 @@ def mesh_model(
         return q, xyz, corner_n, nb, keys
 
     jobs_by_block = {job[0]: job for job in jobs}
-    for face, (xyz, q, nrm, _) in closed:
-        tc = time.perf_counter()
-        sj = _sj3(xyz, nrm, q)
-        block = {"method": "cubed-sphere", "frame": "cubed-sphere", "steps": 0, "boundary_nodes": 0,
-                 "min_quality": float(sj.min()), "mean_quality": float(sj.mean()),
-                 "seconds": time.perf_counter() - tc, "tried": []}
-        results.append((face, None, (q, xyz, nrm), block))
+
+    def emit(face, q, corner_normals, block):
+        """One block's quads (global node ids) into the mesh."""
+        all_quads.append(q)
+        all_normals.append(corner_normals)
+        all_fids.append(np.full(len(q), face, dtype=np.int64))
+        blocks.append(dict(block, face=face))
+
+    for face, (xyz, q, nrm, sj, sec) in closed:
+        interior_xyz.append(xyz)
+        emit(face, q + next_id, nrm[q], {
+            "method": "cubed-sphere", "frame": "cubed-sphere", "steps": 0, "boundary_nodes": 0,
+            "min_quality": float(sj.min()), "mean_quality": float(sj.mean()),
+            "min_quality_3d": float(sj.min()), "seconds": sec, "tried": []})
+        next_id += len(xyz)
     for face, pole_key, ring, ring_uv in fans:
         # a pole's cap: q quads over its ring, all nodes global already
         tc = time.perf_counter()
@@ -380,38 +398,18 @@ def mesh_model(
         g = np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 1])
         if float(np.einsum("ij,j->", g, rn.mean(axis=0))) < 0:
             q = q[:, ::-1].copy()
-        where = {k: i for i, k in enumerate(gid(k) for k in ring)}
-        cn = np.full((len(q), 4, 3), np.nan)
-        for r_, quad in enumerate(q):
-            for c_, node in enumerate(quad):
-                if node in where:
-                    cn[r_, c_] = rn[where[node]]
-        sj = _sj3(edge_xyz, cn, q)
+        # corner normals: the surface's on the ring, the quad's own at the pole
+        row = {k: i for i, k in enumerate(gid(k) for k in ring)}
+        idx = np.array([[row.get(int(v), -1) for v in quad] for quad in q])
+        cn = np.where((idx >= 0)[..., None], rn[np.maximum(idx, 0)], np.nan)
         cn = _fill_pole_normals(edge_xyz, cn, q)
-        results.append((face, None, (q, cn), {"method": "fan", "steps": len(q), "boundary_nodes": len(ring) + 1,
-                        "min_quality": float(sj.min()), "mean_quality": float(sj.mean()),
-                        "seconds": time.perf_counter() - tc, "tried": [], "frame": "fan",
-                        "pole_bound": float(np.sin(min(np.pi / 2, total / 2)))}))
+        sj = _sj3(edge_xyz, cn, q)
+        emit(face, q, cn, {
+            "method": "fan", "frame": "fan", "steps": len(q), "boundary_nodes": len(ring) + 1,
+            "min_quality": float(sj.min()), "mean_quality": float(sj.mean()),
+            "min_quality_3d": float(sj.min()), "seconds": time.perf_counter() - tc, "tried": [],
+            "pole_bound": float(np.sin(min(np.pi / 2, total / 2)))})
     for bid, xy, quads, block in results:
-        if block.get("method") == "fan":
-            q, cn = quads
-            all_quads.append(q)
-            all_normals.append(cn)
-            all_fids.append(np.full(len(q), bid, dtype=np.int64))
-            blocks.append(dict(block, face=bid, min_quality_3d=block["min_quality"]))
-            continue
-        if block.get("method") == "cubed-sphere":
-            face = bid  # a closed face has no planar block: its entry carries the face
-            (q, xyz, nrm), nb, keys = quads, 0, []
-            q3 = block["min_quality"]
-            block = dict(block, min_quality_3d=q3)
-            interior_xyz.append(xyz)
-            all_quads.append(q + next_id)
-            next_id += len(xyz)
-            all_normals.append(nrm[q])
-            all_fids.append(np.full(len(q), face, dtype=np.int64))
-            blocks.append(dict(block, face=face))
-            continue
         face = block_face[bid]
         if xy is None:
             raise MeshingError(f"face {face} could not be meshed: {block['error']}")
@@ -435,10 +433,7 @@ def mesh_model(
         local_to_global[:nb] = [gid(k) for k in keys]
         local_to_global[nb:] = np.arange(next_id, next_id + len(xyz) - nb)
         next_id += len(xyz) - nb
-        all_quads.append(local_to_global[q])
-        all_normals.append(nrm)
-        all_fids.append(np.full(len(q), face, dtype=np.int64))
-        blocks.append(dict(block, face=face, frame=frames[bid][0]))
+        emit(face, local_to_global[q], nrm, dict(block, frame=frames[bid][0]))
     points = np.concatenate([edge_xyz] + interior_xyz)
     quads = np.concatenate(all_quads)
     # seams and poles of flattened faces leave unused nodes behind: drop them

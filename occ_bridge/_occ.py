@@ -515,7 +515,7 @@ def corner_angles(model: BRepModel, face: int, cusp: float = 1e-3) -> list[tuple
         if len(uses) < 2:
             continue
         info = [ends(ei, rev) for ei, rev in uses]
-        for k, (ei, rev) in enumerate(uses):
+        for k, (ei, _) in enumerate(uses):
             k1 = (k + 1) % len(uses)
             if model.edges[ei].seam or model.edges[uses[k1][0]].seam:
                 continue
