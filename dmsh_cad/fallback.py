@@ -7,10 +7,12 @@ The method (a coarse mesh at twice the size, refined by templates):
    Loops of fewer than six nodes first get a ring of 1-to-3 transition quads so the ring's
    inner loop has three times as many nodes.
 2. The coarse region is triangulated (constrained Delaunay, refined to a size field grown from
-   the boundary spacing) and pairs of triangles are merged greedily into good quads.
+   the boundary spacing) and pairs of triangles are merged greedily into good quads. (Or, in
+   the optional *nested* variant, meshed all-quad by this same mesher one level down.)
 3. Each coarse edge gets a segment count: 2, or 3 along dual paths that pair the odd boundary
-   edges, so that every coarse element has an even fine node total. A quad whose odd edges are
-   adjacent is split into two triangles.
+   edges, so that every coarse element has an even fine node total. The paths are shortest
+   paths in which a turn inside a quad costs extra, since a quad whose odd edges are adjacent
+   has no structured patch and is split into two triangles.
 4. Every coarse element is refined by a template: a quad into an ``n x m`` structured patch, a
    triangle into three structured patches around its centre. Nodes on a coarse edge are
    created once and shared by both sides, so the result is conforming by construction.
@@ -22,6 +24,7 @@ The given boundary nodes are kept exactly; nothing else is assumed of the region
 from __future__ import annotations
 
 import heapq
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -108,13 +111,18 @@ def _ring_1to3(
 
 
 def _partition(
-    loop_pts: np.ndarray, penalty: float = 0.4, bonus: np.ndarray | None = None
-) -> list[tuple[int, int]]:
+    loop_pts: np.ndarray,
+    penalty: float = 0.4,
+    bonus: np.ndarray | None = None,
+    parity: int | None = None,
+) -> list[tuple[int, int]] | None:
     """Split a closed loop of n >= 6 nodes into coarse edges ``(start, count)``, count 2 or 3.
 
     Coarse vertices should sit on corners: a dynamic programme maximises the total
     ``(theta - pi)**2`` of the coarse vertices minus ``penalty`` per 3-edge (each one costs a
-    parity path through the interior). The number of 3-edges has the parity of n.
+    parity path through the interior). The number of 3-edges has the parity of n. ``parity``
+    (0 or 1), where given, fixes the parity of the number of coarse edges (None where no such
+    split exists).
     """
     n = len(loop_pts)
     score = (interior_angles(loop_pts) - np.pi) ** 2
@@ -125,25 +133,59 @@ def _partition(
     s0 = int(np.argmax(score))
     for start in (s0, (s0 + 1) % n):
         sc = np.roll(score, -start)
-        dp = np.full(n + 1, -np.inf)
-        back = np.zeros(n + 1, dtype=np.int64)
-        dp[0] = 0.0
+        dp = np.full((n + 1, 2), -np.inf)  # dp[i, p]: best split of nodes 0..i into p (mod 2) edges
+        back = np.zeros((n + 1, 2), dtype=np.int64)
+        dp[0, 0] = 0.0
         for i in range(2, n + 1):
             gain = sc[i % n]
             for step, cost in ((2, 0.0), (3, penalty)):
-                if i - step >= 0 and dp[i - step] - cost + gain > dp[i]:
-                    dp[i] = dp[i - step] - cost + gain
-                    back[i] = step
-        if dp[n] > best_total:
-            segs, i = [], n
+                if i - step < 0:
+                    continue
+                for p in (0, 1):
+                    v = dp[i - step, 1 - p] - cost + gain
+                    if v > dp[i, p]:
+                        dp[i, p], back[i, p] = v, step
+        ends = (0, 1) if parity is None else (parity,)
+        p_end = max(ends, key=lambda p: dp[n, p])
+        if dp[n, p_end] > best_total:
+            segs, i, p = [], n, p_end
             while i > 0:
-                segs.append(((start + i - back[i]) % n, int(back[i])))
-                i -= back[i]
-            best_total, best_segs = dp[n], segs[::-1]
+                step = int(back[i, p])
+                segs.append(((start + i - step) % n, step))
+                i, p = i - step, 1 - p
+            best_total, best_segs = dp[n, p_end], segs[::-1]
+    if best_segs is None:
+        return None
     if len(best_segs) < 3:  # a coarse loop needs three vertices: plain alternation
+        if parity is not None:
+            return None
         best_segs = [(0, 3)] * (n % 2) + [((3 * (n % 2) + 2 * k) % n, 2) for k in range(n // 2 - n % 2)]
     return best_segs
 
+
+def _segs_score(loop_pts: np.ndarray, segs, bonus: np.ndarray, penalty: float = 0.4) -> float:
+    score = (interior_angles(loop_pts) - np.pi) ** 2 + bonus
+    return float(sum(score[s] for s, _ in segs) - penalty * sum(c == 3 for _, c in segs))
+
+
+def _even_coarse_total(P: np.ndarray, work, segs_all, bonus):
+    """Make the total number of coarse edges even (a nested coarse mesh needs it) by
+    re-splitting the one loop where that costs least; raise where no loop can."""
+    if sum(len(sg) for sg in segs_all) % 2 == 0:
+        return segs_all
+    best, best_loss = None, np.inf
+    for li, (lp, sg, b) in enumerate(zip(work, segs_all, bonus)):
+        alt = _partition(P[lp], bonus=b, parity=1 - len(sg) % 2)
+        if alt is None:
+            continue
+        loss = _segs_score(P[lp], sg, b) - _segs_score(P[lp], alt, b)
+        if loss < best_loss:
+            best, best_loss = (li, alt), loss
+    if best is None:
+        raise MeshingError("no coarse split with an even total")
+    out = list(segs_all)
+    out[best[0]] = best[1]
+    return out
 
 def _bad_chords(P: np.ndarray, work, segs_all) -> list[tuple[int, int, int]]:
     """Coarse boundary edges ``(loop, start, count)`` whose chord meets another chord (other
@@ -229,52 +271,79 @@ def _ekey(a: int, b: int) -> tuple[int, int]:
     return (a, b) if a < b else (b, a)
 
 
-def _fix_parity(elems: list[list[int]], count: dict, P: np.ndarray) -> None:
-    """Toggle interior edge counts 2 <-> 3 along dual paths that pair the odd elements."""
+def _fix_parity(elems: list[list[int]], count: dict, P: np.ndarray, turn: float = 2.0) -> None:
+    """Toggle interior edge counts 2 <-> 3 along dual paths that pair the odd elements.
+
+    A path is a shortest one (centroid distances, quads 1.5x triangles) in which leaving a quad
+    unbalanced (opposite sides unequal: it then has to be split into two triangles) costs
+    ``turn`` times the step more: paths go straight through quads where they can.
+    """
     edge_elems: dict[tuple[int, int], list[int]] = {}
     for k, e in enumerate(elems):
         for i in range(len(e)):
             edge_elems.setdefault(_ekey(e[i], e[(i + 1) % len(e)]), []).append(k)
 
-    def odd(k):
-        e = elems[k]
-        return sum(count[_ekey(e[i], e[(i + 1) % len(e)])] for i in range(len(e))) % 2 == 1
+    elem_keys = [[_ekey(e[i], e[(i + 1) % len(e)]) for i in range(len(e))] for e in elems]
+    keys = elem_keys.__getitem__
 
-    cent = np.array([P[e].mean(axis=0) for e in elems])
+    def odd(k):
+        return sum(count[key] for key in keys(k)) % 2 == 1
+
+    def bent(k, toggled):
+        """Would quad k be unbalanced with the counts of ``toggled`` edges flipped?"""
+        if len(elems[k]) != 4:
+            return False
+        c = [5 - count[key] if key in toggled else count[key] for key in keys(k)]
+        return c[0] != c[2] or c[1] != c[3]
+
+    cent = [tuple(c) for c in np.array([P[e].mean(axis=0) for e in elems]).tolist()]
     todo = {k for k in range(len(elems)) if odd(k)}
     while todo:
         src = todo.pop()
-        dist = {src: 0.0}
-        prev: dict[int, tuple[int, tuple[int, int]]] = {}
-        heap = [(0.0, src)]
+        # states: (element, the edge the path entered it by; None at the source)
+        start = (src, None)
+        dist = {start: 0.0}
+        prev: dict = {}
+        heap = [(0.0, 0, start)]
+        tick = 1
         found = None
         while heap:
-            dk, k = heapq.heappop(heap)
-            if dk > dist.get(k, np.inf):
-                continue
-            if k in todo:
-                found = k
+            dk, _, state = heapq.heappop(heap)
+            if state[0] == "end":
+                found = state
                 break
-            e = elems[k]
-            for i in range(len(e)):
-                key = _ekey(e[i], e[(i + 1) % len(e)])
+            if dk > dist.get(state, np.inf):
+                continue
+            k, ein = state
+            if k in todo and ein is not None:
+                # end the path here, paying for leaving the target unbalanced
+                end = ("end", k)
+                nd = dk + (turn * 1.0 if bent(k, {ein}) else 0.0)
+                if nd < dist.get(end, np.inf):
+                    dist[end], prev[end] = nd, state
+                    heapq.heappush(heap, (nd, tick, end))
+                    tick += 1
+            for key in keys(k):
+                if key == ein:
+                    continue
                 for k2 in edge_elems[key]:
                     if k2 == k:
                         continue
-                    w = float(np.linalg.norm(cent[k2] - cent[k])) * (1.0 if len(elems[k2]) == 3 else 1.5)
-                    nd = dk + w
-                    if nd < dist.get(k2, np.inf):
-                        dist[k2] = nd
-                        prev[k2] = (k, key)
-                        heapq.heappush(heap, (nd, k2))
+                    step = math.dist(cent[k2], cent[k]) * (1.0 if len(elems[k2]) == 3 else 1.5)
+                    toggled = {key} if ein is None else {key, ein}
+                    nd = dk + step * (1.0 + (turn if bent(k, toggled) else 0.0))
+                    nxt = (k2, key)
+                    if nd < dist.get(nxt, np.inf):
+                        dist[nxt], prev[nxt] = nd, state
+                        heapq.heappush(heap, (nd, tick, nxt))
+                        tick += 1
         if found is None:
             raise MeshingError("parity defect with no partner: a loop with an odd node count is isolated")
-        todo.discard(found)
-        k = found
-        while k != src:
-            pk, key = prev[k]
-            count[key] = 5 - count[key]  # 2 <-> 3
-            k = pk
+        todo.discard(found[1])
+        state = prev[found]
+        while state[1] is not None:
+            count[state[1]] = 5 - count[state[1]]  # 2 <-> 3
+            state = prev[state]
 
 
 def _split_bent_quads(elems: list[list[int]], count: dict) -> list[list[int]]:
@@ -436,8 +505,22 @@ def mapped_grid(points: np.ndarray, loop: np.ndarray, corner_tol: float = np.deg
     return P, Q
 
 
+#: a loop needs this many nodes for the region to get a nested coarse level (its coarse loop
+#: then has at least half as many, and needs no transition ring)
+NEST_MIN_LOOP = 12
+#: and the region this many boundary nodes in all
+NEST_MIN_TOTAL = 48
+#: a nested mesh whose minimum scaled Jacobian reaches this is taken as it is; below it the flat
+#: mesh is made too and the one with the better minimum kept
+NEST_ACCEPT = 0.6
+#: ... unless the nested one's minimum is at least this share of the flat one's
+NEST_KEEP = 0.85
+#: a nested coarse mesh below this minimum is not refined (the fine one would be as poor)
+NEST_COARSE_MIN = 0.25
+
+
 def mesh_region(
-    points: np.ndarray, loops: Sequence[np.ndarray], *, smooth_iterations: int = 12
+    points: np.ndarray, loops: Sequence[np.ndarray], *, smooth_iterations: int = 12, nest: int = 0, cascade: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
     """All-quad mesh of a planar region whose boundary node total is even.
 
@@ -446,11 +529,22 @@ def mesh_region(
     triangles refined); with a 1-to-3 transition ring inside every loop (which triples a
     boundary that is coarse for its shape); the ring without recombination.
 
+    With ``nest`` > 0 a *nested* variant goes first where every loop has at least
+    :data:`NEST_MIN_LOOP` nodes and the region :data:`NEST_MIN_TOTAL`: the coarse region is
+    meshed all-quad by this function (``nest - 1`` levels further down, no cascade) instead of
+    triangulated, and every coarse quad refined; irregular nodes are then about a quarter as
+    dense. It is kept when its minimum reaches :data:`NEST_ACCEPT` or :data:`NEST_KEEP` times
+    the plain variant's. Off by default: on the corpus parts' faces its minimum is often well
+    below the plain one's (acute corners between long and short edges, holes of 12-16 nodes) and
+    on curved faces its planar minimum does not foretell the 3D one (see the 2026-12-16 note).
+
     Args:
         points: ``(n, 2)`` float64 boundary node coordinates.
         loops: index arrays into ``points``: the outer loop counter-clockwise first, then the
             holes clockwise. Every loop is simple; the loops do not touch.
         smooth_iterations: smoothing sweeps after refinement.
+        nest: levels of nested coarse meshes to try (0: none).
+        cascade: try the variants after the first (False: the first or a MeshingError).
 
     Returns:
         ``(points, quads)``: ``(n + k, 2)`` coordinates whose first n rows are the input nodes,
@@ -477,19 +571,31 @@ def mesh_region(
     # a convex corner of angle theta caps the quality of the quad covering it at sin(theta)
     ang = np.concatenate([interior_angles(points[lp]) for lp in loops])
     good_enough = min(0.2, 0.8 * float(np.sin(np.clip(ang, 1e-3, np.pi / 2)).min()))
-    best, best_q, errors = None, -np.inf, []
-    for ring_all, recombine in ((False, True), (False, False), (True, True), (True, False)):
+    best, best_q, errors, nested_q = None, -np.inf, [], -np.inf
+    variants = [(False, True, 0)]
+    if cascade:
+        variants += [(False, False, 0), (True, True, 0), (True, False, 0)]
+    nested = nest > 0 and min(len(lp) for lp in loops) >= NEST_MIN_LOOP
+    if nested and sum(len(lp) for lp in loops) >= NEST_MIN_TOTAL:
+        variants.insert(0, (False, True, nest))
+    for ring_all, recombine, level in variants:
         if ring_all and best_q > 0.05:
             break  # the rings help boundaries too coarse for their shape, not merely uneven ones
         try:
-            P, Q = _attempt(points, loops, ring_all, recombine, smooth_iterations)
+            P, Q = _attempt(points, loops, ring_all, recombine, smooth_iterations, level)
         except MeshingError as exc:
             errors.append(str(exc))
             continue
         q = float(scaled_jacobian(P, Q).min())
+        if level:
+            nested_q = q
+        elif best is not None and nested_q >= NEST_KEEP * q:
+            break  # the flat mesh is not enough better to give up the nested one's structure
         if q > best_q:
             best, best_q = (P, Q), q
-        if q >= good_enough:
+        if level and q >= NEST_ACCEPT:
+            break  # nested and good: the flat mesh could only beat its minimum, at its structure's cost
+        if not level and q >= good_enough:
             break
     if best is None or best_q <= 0:
         raise MeshingError(
@@ -498,7 +604,7 @@ def mesh_region(
     return best
 
 
-def _attempt(points, loops, ring_all: bool, recombine: bool, smooth_iterations: int):
+def _attempt(points, loops, ring_all: bool, recombine: bool, smooth_iterations: int, nested: int = 0):
     region = shapely.Polygon(points[loops[0]], [points[h] for h in loops[1:]])
     pts: list[np.ndarray] = [p for p in points]
     quads: list[list[int]] = []
@@ -513,6 +619,8 @@ def _attempt(points, loops, ring_all: bool, recombine: bool, smooth_iterations: 
     bonus = [np.zeros(len(lp)) for lp in work]
     for _fix in range(6):
         segs_all = [_partition(P[lp], bonus=b) for lp, b in zip(work, bonus)]
+        if nested:
+            segs_all = _even_coarse_total(P, work, segs_all, bonus)
         bad = _bad_chords(P, work, segs_all)
         if not bad:
             break
@@ -550,18 +658,31 @@ def _attempt(points, loops, ring_all: bool, recombine: bool, smooth_iterations: 
         pt = shapely.Point(p)
         return bool(fine_region.contains(pt)) and fine_bnd.distance(pt) > 0.4 * h
 
-    CP, tris = triangulate_region(C, cl_idx, size=size, accept=accept)
     n_c = len(coarse_ids)
-    # coarse id -> fine id
-    fid = np.concatenate([np.array(coarse_ids), np.arange(len(pts), len(pts) + len(CP) - n_c)])
-    pts.extend(CP[n_c:])
-    P = np.array(pts)
-    tris_f = fid[tris]
-    if recombine:
-        cq, ct = _recombine(P, tris_f, set(bnd_nodes), min_quality=0.55)
+    if nested:
+        # the coarse level is itself an all-quad mesh of the coarse boundary (this mesher, one
+        # level down): its irregular nodes are a quarter as dense once refined
+        CP, CQ = mesh_region(C, cl_idx, smooth_iterations=smooth_iterations, nest=nested - 1, cascade=False)
+        ang = np.concatenate([interior_angles(C[lp]) for lp in cl_idx])
+        cap = float(np.sin(np.clip(ang, 1e-3, np.pi / 2)).min())  # what the corners allow
+        if scaled_jacobian(CP, CQ).min() < min(NEST_COARSE_MIN, 0.9 * cap):
+            raise MeshingError("the nested coarse mesh is poor")
+        fid = np.concatenate([np.array(coarse_ids), np.arange(len(pts), len(pts) + len(CP) - n_c)])
+        pts.extend(CP[n_c:])
+        P = np.array(pts)
+        elems = [list(q) for q in fid[CQ]]
     else:
-        cq, ct = [], [list(t) for t in tris_f]
-    elems = cq + ct
+        CP, tris = triangulate_region(C, cl_idx, size=size, accept=accept)
+        # coarse id -> fine id
+        fid = np.concatenate([np.array(coarse_ids), np.arange(len(pts), len(pts) + len(CP) - n_c)])
+        pts.extend(CP[n_c:])
+        P = np.array(pts)
+        tris_f = fid[tris]
+        if recombine:
+            cq, ct = _recombine(P, tris_f, set(bnd_nodes), min_quality=0.55)
+        else:
+            cq, ct = [], [list(t) for t in tris_f]
+        elems = cq + ct
     for e in elems:
         for i in range(len(e)):
             count.setdefault(_ekey(e[i], e[(i + 1) % len(e)]), 2)

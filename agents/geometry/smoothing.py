@@ -154,24 +154,107 @@ def angle_based_smooth(
     return pts
 
 
-def _ring_quality(pts: np.ndarray, ring: np.ndarray, i: int, cands: np.ndarray) -> np.ndarray:
-    """``(c,)`` min corner scaled Jacobian of the quads ``ring`` with node i at each candidate."""
-    P = np.broadcast_to(pts[ring], (len(cands),) + ring.shape + (2,)).copy()
-    mask = ring == i
-    P[:, mask] = cands[:, None, :]
-    nxt = P[:, :, [1, 2, 3, 0]]
-    prv = P[:, :, [3, 0, 1, 2]]
-    e1 = nxt - P
-    e2 = prv - P
-    crs = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
-    den = np.sqrt((e1 * e1).sum(-1) * (e2 * e2).sum(-1))
-    sj = np.where(den > 0, crs / np.where(den > 0, den, 1.0), -1.0)
-    sj = sj.reshape(len(cands), -1)
-    # the worst corner decides; the mean breaks near-ties toward better quads overall
-    return sj.min(axis=1) + 0.2 * sj.mean(axis=1)
-
-
 _DIRS = np.array([[np.cos(t), np.sin(t)] for t in np.linspace(0, 2 * np.pi, 8, endpoint=False)])
+
+
+def _cross2(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+
+def _corner(e1: np.ndarray, e2: np.ndarray) -> np.ndarray:
+    """Scaled Jacobian of the corner spanned by edges e1 (to the next node) and e2 (to the previous)."""
+    den = np.sqrt((e1 * e1).sum(-1) * (e2 * e2).sum(-1))
+    return np.where(den > 0, _cross2(e1, e2) / np.where(den > 0, den, 1.0), -1.0)
+
+
+class _Rings:
+    """The quads around a group of nodes that share no quad, padded to one width.
+
+    For node g and its r-th quad ``(g, a, d, b)`` counter-clockwise from g: ``A, D, B`` hold the
+    other three corners; the corner at d does not depend on g's position and is kept apart.
+    """
+
+    def __init__(self, pts: np.ndarray, quads: np.ndarray, ptr: np.ndarray, idx: np.ndarray, group: np.ndarray):
+        counts = ptr[group + 1] - ptr[group]
+        width = int(counts.max())
+        col = np.arange(width)
+        self.valid = col[None, :] < counts[:, None]
+        # padding repeats the node's first quad (it changes neither the minimum nor, masked, the mean)
+        pos = ptr[group][:, None] + np.where(self.valid, col[None, :], 0)
+        ring = quads[idx[pos]]  # (G, R, 4)
+        k = np.argmax(ring == group[:, None, None], axis=2)
+        take = lambda off: np.take_along_axis(ring, ((k + off) % 4)[..., None], axis=2)[..., 0]  # noqa: E731
+        self.A, self.D, self.B = pts[take(1)], pts[take(2)], pts[take(3)]
+        self.cd = _corner(self.B - self.D, self.A - self.D)  # (G, R)
+        self.n = 4.0 * counts
+
+    def quality(self, X: np.ndarray) -> np.ndarray:
+        """``(G, C)`` min corner scaled Jacobian of each node's quads, node g at ``X[g, c]``,
+        plus 0.2 times their mean (the mean breaks near-ties toward better quads overall)."""
+        x = X[:, :, None, :]  # (G, C, 1, 2)
+        A, B, D = self.A[:, None], self.B[:, None], self.D[:, None]
+        ci = _corner(A - x, B - x)
+        ca = _corner(D - A, x - A)
+        cb = _corner(x - B, D - B)
+        cd = np.broadcast_to(self.cd[:, None], ci.shape)
+        corners = np.stack([ci, ca, cb, cd], axis=-1)  # (G, C, R, 4)
+        mn = corners.min(axis=(2, 3))
+        tot = (corners.sum(axis=3) * self.valid[:, None]).sum(axis=2)
+        return mn + 0.2 * tot / self.n[:, None]
+
+
+def _independent_groups(visit: np.ndarray, quads: np.ndarray, ptr: np.ndarray, idx: np.ndarray) -> list[np.ndarray]:
+    """Split ``visit`` (in order) into groups of nodes no two of which share a quad (greedy colouring)."""
+    colour: dict[int, int] = {}
+    groups: list[list[int]] = []
+    for i in visit:
+        i = int(i)
+        near = quads[idx[ptr[i] : ptr[i + 1]]].ravel()
+        used = {colour[j] for j in near.tolist() if j in colour}
+        c = 0
+        while c in used:
+            c += 1
+        colour[i] = c
+        if c == len(groups):
+            groups.append([])
+        groups[c].append(i)
+    return [np.array(g, dtype=np.int64) for g in groups]
+
+
+def _optimize_group(pts: np.ndarray, rings: _Rings, group: np.ndarray) -> bool:
+    """Compass search for every node of ``group`` at once; moves them in ``pts``."""
+    X0 = pts[group]
+    w = rings.valid.sum(1)[:, None]
+    m = rings.valid[..., None]
+    starts = np.stack(
+        [
+            X0,
+            0.5 * ((rings.A + rings.B) * m).sum(1) / w,  # the neighbours' mean
+            ((rings.A + rings.B - rings.D) * m).sum(1) / w,  # the parallelogram completions' mean
+        ],
+        axis=1,
+    )
+    vals = rings.quality(starts)
+    j = np.argmax(vals, axis=1)
+    r = np.arange(len(group))
+    best, best_p = vals[r, j], starts[r, j]
+    scale = (np.linalg.norm(rings.A - X0[:, None], axis=2) * rings.valid).sum(1) / rings.valid.sum(1)
+    h = scale / 3.0
+    for _step in range(40):
+        active = h > 5e-3 * scale
+        if not active.any():
+            break
+        cands = best_p[:, None, :] + h[:, None, None] * _DIRS[None]
+        vals = rings.quality(cands)
+        j = np.argmax(vals, axis=1)
+        v = vals[r, j]
+        up = active & (v > best + 1e-6)
+        best = np.where(up, v, best)
+        best_p = np.where(up[:, None], cands[r, j], best_p)
+        h = np.where(active & ~up, 0.5 * h, h)
+    moved = np.any(best_p != X0, axis=1)
+    pts[group[moved]] = best_p[moved]
+    return bool(moved.any())
 
 
 def optimize_nodes(
@@ -182,10 +265,12 @@ def optimize_nodes(
     sweeps: int = 3,
     below: float = 0.5,
 ) -> np.ndarray:
-    """Move free nodes one by one to maximise the minimum scaled Jacobian of their quads.
+    """Move free nodes to maximise the minimum scaled Jacobian of their quads.
 
-    A compass search (8 directions, step shrinking from a third of the local edge length) from
-    the best of the current position, the neighbours' mean and the parallelogram completions.
+    A compass search per node (8 directions, step shrinking from a third of the local edge
+    length) from the best of the current position, the neighbours' mean and the parallelogram
+    completions. Nodes that share no quad are searched together (one vectorised search per
+    group of a greedy colouring), which is a Gauss-Seidel sweep in the colouring's order.
     Works on inverted elements too, so it also untangles.
 
     Args:
@@ -194,48 +279,21 @@ def optimize_nodes(
     """
     pts = np.array(points, dtype=float)
     fixed = np.asarray(fixed, dtype=bool)
+    quads = np.asarray(quads, dtype=np.int64)
     ptr, idx = node_quads(len(pts), quads)
     for _ in range(sweeps):
         if nodes is None:
             sj = scaled_jacobian(pts, quads)
             visit = np.unique(quads[sj < below])
         else:
-            visit = np.asarray(nodes)
+            visit = np.asarray(nodes, dtype=np.int64)
         visit = visit[~fixed[visit]]
+        visit = visit[ptr[visit + 1] > ptr[visit]]
         if len(visit) == 0:
             break
         improved = False
-        for i in visit:
-            qs = idx[ptr[i] : ptr[i + 1]]
-            if len(qs) == 0:
-                continue
-            ring = quads[qs]
-            k = np.argmax(ring == i, axis=1)
-            r = np.arange(len(qs))
-            a = ring[r, (k + 1) % 4]
-            d = ring[r, (k + 2) % 4]
-            b = ring[r, (k + 3) % 4]
-            starts = np.array(
-                [pts[i], 0.5 * (pts[a] + pts[b]).mean(axis=0), (pts[a] + pts[b] - pts[d]).mean(axis=0)]
-            )
-            vals = _ring_quality(pts, ring, i, starts)
-            j = int(np.argmax(vals))
-            best, best_p = float(vals[j]), starts[j]
-            scale = float(np.mean(np.linalg.norm(pts[a] - pts[i], axis=1)))
-            h = scale / 3.0
-            for _step in range(40):
-                if h <= 5e-3 * scale:
-                    break
-                cands = best_p + h * _DIRS
-                vals = _ring_quality(pts, ring, i, cands)
-                j = int(np.argmax(vals))
-                if vals[j] > best + 1e-6:
-                    best, best_p = float(vals[j]), cands[j]
-                else:
-                    h *= 0.5
-            if np.any(best_p != pts[i]):
-                pts[i] = best_p
-                improved = True
+        for group in _independent_groups(visit, quads, ptr, idx):
+            improved |= _optimize_group(pts, _Rings(pts, quads, ptr, idx, group), group)
         if not improved:
             break
     return pts

@@ -12,6 +12,7 @@ from agents.geometry import (
     interior_angles,
     laplacian_smooth,
     loop_defects,
+    optimize_nodes,
     oriented,
     points_in_region,
     pole_of_inaccessibility,
@@ -153,6 +154,40 @@ def test_untangle_fixes_an_inverted_node():
     out = untangle(bad, quads, fixed)
     assert scaled_jacobian(out, quads).min() > 0
     np.testing.assert_array_equal(out[fixed], bad[fixed])
+
+
+def test_optimize_nodes_raises_the_minimum_of_a_perturbed_grid():
+    pts, quads, fixed = grid(8)
+    rng = np.random.default_rng(1)
+    noisy = pts.copy()
+    noisy[~fixed] += rng.uniform(-0.06, 0.06, (int((~fixed).sum()), 2))
+    before = scaled_jacobian(noisy, quads)
+    out = optimize_nodes(noisy, quads, fixed, below=1.0)
+    np.testing.assert_array_equal(out[fixed], noisy[fixed])
+    after = scaled_jacobian(out, quads)
+    assert after.min() > max(0.9, before.min())
+
+
+def test_optimize_nodes_searches_only_independent_nodes_together():
+    """Nodes searched at once share no quad, so each one's search sees fixed neighbours: the
+    vectorised search equals the one-node search node by node."""
+    from agents.geometry.smoothing import _independent_groups, node_quads
+
+    pts, quads, fixed = grid(6)
+    ptr, idx = node_quads(len(pts), quads)
+    free = np.flatnonzero(~fixed)
+    groups = _independent_groups(free, quads, ptr, idx)
+    assert sorted(np.concatenate(groups).tolist()) == free.tolist()
+    for g in groups:
+        owners = [set(idx[ptr[i] : ptr[i + 1]].tolist()) for i in g]
+        assert all(not (a & b) for k, a in enumerate(owners) for b in owners[k + 1 :])
+    rng = np.random.default_rng(2)
+    noisy = pts.copy()
+    noisy[~fixed] += rng.uniform(-0.05, 0.05, (len(free), 2))
+    together = optimize_nodes(noisy, quads, fixed, nodes=groups[0], sweeps=1)
+    for i in groups[0]:
+        alone = optimize_nodes(noisy, quads, fixed, nodes=np.array([i]), sweeps=1)
+        np.testing.assert_allclose(together[i], alone[i], rtol=0, atol=1e-12)
 
 
 def test_pole_of_inaccessibility():

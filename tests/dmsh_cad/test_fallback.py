@@ -120,3 +120,76 @@ def test_coarse_bent_sliver():
                       [1, 0.0172413793], [1, 0.0344827586], [0.75, 0.233356541], [0.5, 0.315732759],
                       [0.25, 0.233356541], [0, 0.0344827586], [0, 0.0172413793]])
     check_mesh(dmsh_cad.mesh_polygon(outer, method="fallback"), outer)
+
+
+# ------------------------------------------------------------------------------------------
+# the nested coarse level
+# ------------------------------------------------------------------------------------------
+from agents.geometry.quality import irregular_share, scaled_jacobian  # noqa: E402
+from dmsh_cad import fallback  # noqa: E402
+
+
+@pytest.mark.parametrize("n_outer, n_hole", [(96, 48), (63, 33), (81, 27)])
+def test_nested_coarse_level_is_more_structured(n_outer, n_hole):
+    """A coarse level meshed by the fallback itself quarters the irregular nodes' density; odd
+    loops (a coarse total to be made even by re-splitting one loop) included."""
+    outer, hole = circle(n_outer, 1.0), circle(n_hole, 0.45, (0.1, 0.0))[::-1]
+    pts = np.vstack([outer, hole])
+    loops = [np.arange(n_outer), np.arange(n_outer, n_outer + n_hole)]
+    P0, Q0 = fallback.mesh_region(pts, loops, nest=0)
+    P1, Q1 = fallback._attempt(pts, loops, False, True, 12, 1)  # the nested variant itself
+    m = dmsh_cad.QuadMesh(np.column_stack([P1, np.zeros(len(P1))]), Q1)
+    sj = check_mesh(m, outer, [hole])
+    assert sj.min() > 0.3
+    assert irregular_share(Q1) < 0.1 < irregular_share(Q0)
+    # the cascade keeps it where its minimum is good or close enough to the plain variant's
+    q0, q1 = scaled_jacobian(P0, Q0).min(), sj.min()
+    keep = q1 >= fallback.NEST_ACCEPT or q1 >= fallback.NEST_KEEP * q0
+    P2, Q2 = fallback.mesh_region(pts, loops, nest=1)
+    np.testing.assert_array_equal(Q2, Q1 if keep else Q0)
+
+
+@pytest.mark.parametrize("n", range(6, 31))
+def test_partition_with_a_fixed_parity(n):
+    pts = circle(n)
+    for parity in (0, 1):
+        segs = fallback._partition(pts, parity=parity)
+        if segs is None:
+            continue
+        assert len(segs) % 2 == parity and len(segs) >= 3
+        assert sum(c for _, c in segs) == n and {c for _, c in segs} <= {2, 3}
+        starts = [s for s, _ in segs]
+        assert all((a + c) % n == b for (a, c), b in zip(segs, starts[1:] + starts[:1]))
+    # one of the two parities always exists for n >= 6
+    assert any(fallback._partition(pts, parity=p) is not None for p in (0, 1))
+
+
+def _grid_elems():
+    """A 4 x 3 grid of coarse quads, node (i, j) -> 5 * j + i, every edge of count 2."""
+    P = np.array([[i, j] for j in range(4) for i in range(5)], float)
+    elems = [[5 * j + i, 5 * j + i + 1, 5 * (j + 1) + i + 1, 5 * (j + 1) + i] for j in range(3) for i in range(4)]
+    count = {fallback._ekey(a, b): 2 for e in elems for a, b in zip(e, e[1:] + e[:1])}
+    return P, elems, count
+
+
+def _bent(elems, count):
+    out = 0
+    for e in elems:
+        c = [count[fallback._ekey(a, b)] for a, b in zip(e, e[1:] + e[:1])]
+        out += c[0] != c[2] or c[1] != c[3]
+    return out
+
+
+@pytest.mark.parametrize("odd, bent", [(((5, 10), (9, 14)), 0), (((0, 5), (18, 19)), 1), (((0, 1), (14, 19)), 1)])
+def test_parity_paths_go_straight_through_quads(odd, bent):
+    """Odd boundary edges are paired by a path that turns as rarely as it can: facing each other
+    across a row of quads, no quad is left with unequal opposite sides (to be split into
+    triangles); from a side of a corner quad to a side of the opposite corner one, one (a
+    shortest path that ignores turns may take three)."""
+    P, elems, count = _grid_elems()
+    for a, b in odd:
+        count[fallback._ekey(a, b)] = 3
+    fallback._fix_parity(elems, count, P)
+    assert _bent(elems, count) == bent
+    for e in elems:
+        assert sum(count[fallback._ekey(a, b)] for a, b in zip(e, e[1:] + e[:1])) % 2 == 0

@@ -1,6 +1,8 @@
 """Meshes pinned bit for bit: a refactor of the pipeline must reproduce them exactly.
 
-The hashes were made on commit 4b07cbb (before the surface pipeline was split into stages).
+The hashes were made on commit 4b07cbb (before the surface pipeline was split into stages) and
+moved on 2026-12-16 by the fallback's vectorised node optimisation and turn-aware parity paths
+(bracket 3440 -> 3438 quads, the bearing shaft 1628 -> 1622; the cylinder has no fallback face).
 A change that alters meshes on purpose moves the pin, with a before/after table in its commit.
 ``decompose="none"`` is the pipeline without the decompose and intervals stages (the T-join
 parity, no cuts, no submapping): it still reproduces these meshes exactly.
@@ -20,10 +22,10 @@ import dmsh_cad  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 
 PINNED = {
-    "samples/step/bracket.step": (3440, "80e70bda5f013761"),
-    "samples/step/trimesh_base_interface.step": (19438, "94c7e9fc3d6264dc"),
+    "samples/step/bracket.step": (3438, "01a8e0c3056ab38b"),
+    "samples/step/trimesh_base_interface.step": (19438, "5d879bf65d87e31f"),
     "samples/step/cylinder.step": (994, "da86c6f75d314f75"),
-    "tests/data/mechanism_assembly_support_bearing_shaft.stp": (1628, "11ffd086b5eae02c"),
+    "tests/data/mechanism_assembly_support_bearing_shaft.stp": (1622, "6b1889521aa5f754"),
 }
 
 
