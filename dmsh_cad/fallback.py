@@ -557,17 +557,8 @@ def mesh_region(
     loops = [np.asarray(lp, dtype=np.int64) for lp in loops]
     if sum(len(lp) for lp in loops) % 2:
         raise MeshingError("the boundary node total is odd")
-    if len(loops) == 1 and len(loops[0]) == 4:  # a single convex quad needs nothing more
-        q = loops[0]
-        if scaled_jacobian(points, q[None])[0] > 0.3:
-            return points.copy(), q[None].copy()
-    if len(loops) == 1 and (mapped := mapped_grid(points, loops[0])) is not None:
-        return mapped
-    if len(loops) == 1:
-        from .templates import ogrid
-
-        if (grid := ogrid(points, loops[0])) is not None:
-            return grid
+    if len(loops) == 1 and (direct := _single_loop(points, loops[0])) is not None:
+        return direct
     # a convex corner of angle theta caps the quality of the quad covering it at sin(theta)
     ang = np.concatenate([interior_angles(points[lp]) for lp in loops])
     good_enough = min(0.2, 0.8 * float(np.sin(np.clip(ang, 1e-3, np.pi / 2)).min()))
@@ -602,6 +593,57 @@ def mesh_region(
             "no variant gave a valid mesh" + (f" ({errors[-1]})" if errors else " (inverted quads)")
         )
     return best
+
+
+def _single_loop(points: np.ndarray, loop: np.ndarray):
+    """A loop that needs no coarse level: one convex quad, a mapped grid or an O-grid (else None)."""
+    if len(loop) == 4 and scaled_jacobian(points, loop[None])[0] > 0.3:
+        return points.copy(), loop[None].copy()
+    if (mapped := mapped_grid(points, loop)) is not None:
+        return mapped
+    from .templates import ogrid
+
+    return ogrid(points, loop)
+
+
+def _coarse_elements(pts: list, work, C, cl_idx, coarse_ids, fixed_edges: set, recombine: bool, nested: int, smooth_iterations: int) -> list[list[int]]:
+    """The coarse mesh of the coarse region ``C`` / ``cl_idx`` (coarse vertex k is fine node
+    ``coarse_ids[k]``) as elements in fine ids, its interior nodes appended to ``pts``: the
+    triangulation (recombined into quads where ``recombine``), or with ``nested`` an all-quad
+    mesh by :func:`mesh_region` one level down."""
+    P = np.array(pts)
+    n_c = len(coarse_ids)
+    if nested:
+        # the coarse level is itself an all-quad mesh of the coarse boundary (this mesher, one
+        # level down): its irregular nodes are a quarter as dense once refined
+        CP, CQ = mesh_region(C, cl_idx, smooth_iterations=smooth_iterations, nest=nested - 1, cascade=False)
+        ang = np.concatenate([interior_angles(C[lp]) for lp in cl_idx])
+        cap = float(np.sin(np.clip(ang, 1e-3, np.pi / 2)).min())  # what the corners allow
+        if scaled_jacobian(CP, CQ).min() < min(NEST_COARSE_MIN, 0.9 * cap):
+            raise MeshingError("the nested coarse mesh is poor")
+        fid = np.concatenate([np.array(coarse_ids), np.arange(len(pts), len(pts) + len(CP) - n_c)])
+        pts.extend(CP[n_c:])
+        return [list(q) for q in fid[CQ]]
+    size = _size_field(C, cl_idx)
+    fine_region = shapely.Polygon(P[work[0]], [P[h] for h in work[1:]])
+    fine_bnd = shapely.MultiLineString([np.vstack([P[lp], P[lp[:1]]]) for lp in work])
+    shapely.prepare(fine_region)
+    shapely.prepare(fine_bnd)
+
+    def accept(p: np.ndarray) -> bool:
+        h = float(size(p[None])[0])
+        pt = shapely.Point(p)
+        return bool(fine_region.contains(pt)) and fine_bnd.distance(pt) > 0.4 * h
+
+    CP, tris = triangulate_region(C, cl_idx, size=size, accept=accept)
+    # coarse id -> fine id
+    fid = np.concatenate([np.array(coarse_ids), np.arange(len(pts), len(pts) + len(CP) - n_c)])
+    pts.extend(CP[n_c:])
+    tris_f = fid[tris]
+    if not recombine:
+        return [list(t) for t in tris_f]
+    cq, ct = _recombine(np.array(pts), tris_f, fixed_edges, min_quality=0.55)
+    return cq + ct
 
 
 def _attempt(points, loops, ring_all: bool, recombine: bool, smooth_iterations: int, nested: int = 0):
@@ -647,42 +689,8 @@ def _attempt(points, loops, ring_all: bool, recombine: bool, smooth_iterations: 
     cid = {f: k for k, f in enumerate(coarse_ids)}
     C = P[coarse_ids]
     cl_idx = [np.array([cid[f] for f in cl]) for cl in coarse_loops]
-    size = _size_field(C, cl_idx)
-    fine_region = shapely.Polygon(P[work[0]], [P[h] for h in work[1:]])
-    fine_bnd = shapely.MultiLineString([np.vstack([P[lp], P[lp[:1]]]) for lp in work])
-    shapely.prepare(fine_region)
-    shapely.prepare(fine_bnd)
-
-    def accept(p: np.ndarray) -> bool:
-        h = float(size(p[None])[0])
-        pt = shapely.Point(p)
-        return bool(fine_region.contains(pt)) and fine_bnd.distance(pt) > 0.4 * h
-
-    n_c = len(coarse_ids)
-    if nested:
-        # the coarse level is itself an all-quad mesh of the coarse boundary (this mesher, one
-        # level down): its irregular nodes are a quarter as dense once refined
-        CP, CQ = mesh_region(C, cl_idx, smooth_iterations=smooth_iterations, nest=nested - 1, cascade=False)
-        ang = np.concatenate([interior_angles(C[lp]) for lp in cl_idx])
-        cap = float(np.sin(np.clip(ang, 1e-3, np.pi / 2)).min())  # what the corners allow
-        if scaled_jacobian(CP, CQ).min() < min(NEST_COARSE_MIN, 0.9 * cap):
-            raise MeshingError("the nested coarse mesh is poor")
-        fid = np.concatenate([np.array(coarse_ids), np.arange(len(pts), len(pts) + len(CP) - n_c)])
-        pts.extend(CP[n_c:])
-        P = np.array(pts)
-        elems = [list(q) for q in fid[CQ]]
-    else:
-        CP, tris = triangulate_region(C, cl_idx, size=size, accept=accept)
-        # coarse id -> fine id
-        fid = np.concatenate([np.array(coarse_ids), np.arange(len(pts), len(pts) + len(CP) - n_c)])
-        pts.extend(CP[n_c:])
-        P = np.array(pts)
-        tris_f = fid[tris]
-        if recombine:
-            cq, ct = _recombine(P, tris_f, set(bnd_nodes), min_quality=0.55)
-        else:
-            cq, ct = [], [list(t) for t in tris_f]
-        elems = cq + ct
+    elems = _coarse_elements(pts, work, C, cl_idx, coarse_ids, set(bnd_nodes), recombine, nested, smooth_iterations)
+    P = np.array(pts)
     for e in elems:
         for i in range(len(e)):
             count.setdefault(_ekey(e[i], e[(i + 1) % len(e)]), 2)
