@@ -125,9 +125,7 @@ def _partition(
     split exists).
     """
     n = len(loop_pts)
-    score = (interior_angles(loop_pts) - np.pi) ** 2
-    if bonus is not None:
-        score = score + bonus
+    score = _corner_score(loop_pts, bonus)
     best_total, best_segs = -np.inf, None
     # the sharpest corner is a coarse vertex, and so, one way or the other, is a neighbour
     s0 = int(np.argmax(score))
@@ -163,8 +161,15 @@ def _partition(
     return best_segs
 
 
+def _corner_score(loop_pts: np.ndarray, bonus: np.ndarray | None = None) -> np.ndarray:
+    """How much each node wants to be a coarse vertex: ``(theta - pi)**2`` plus ``bonus``."""
+    score = (interior_angles(loop_pts) - np.pi) ** 2
+    return score if bonus is None else score + bonus
+
+
 def _segs_score(loop_pts: np.ndarray, segs, bonus: np.ndarray, penalty: float = 0.4) -> float:
-    score = (interior_angles(loop_pts) - np.pi) ** 2 + bonus
+    """The objective :func:`_partition` maximises, for the split ``segs``."""
+    score = _corner_score(loop_pts, bonus)
     return float(sum(score[s] for s, _ in segs) - penalty * sum(c == 3 for _, c in segs))
 
 
@@ -318,7 +323,7 @@ def _fix_parity(elems: list[list[int]], count: dict, P: np.ndarray, turn: float 
             if k in todo and ein is not None:
                 # end the path here, paying for leaving the target unbalanced
                 end = ("end", k)
-                nd = dk + (turn * 1.0 if bent(k, {ein}) else 0.0)
+                nd = dk + (turn if bent(k, {ein}) else 0.0)
                 if nd < dist.get(end, np.inf):
                     dist[end], prev[end] = nd, state
                     heapq.heappush(heap, (nd, tick, end))
@@ -559,15 +564,13 @@ def mesh_region(
         raise MeshingError("the boundary node total is odd")
     if len(loops) == 1 and (direct := _single_loop(points, loops[0])) is not None:
         return direct
-    # a convex corner of angle theta caps the quality of the quad covering it at sin(theta)
-    ang = np.concatenate([interior_angles(points[lp]) for lp in loops])
-    good_enough = min(0.2, 0.8 * float(np.sin(np.clip(ang, 1e-3, np.pi / 2)).min()))
+    good_enough = min(0.2, 0.8 * _corner_cap(points, loops))
     best, best_q, errors, nested_q = None, -np.inf, [], -np.inf
     variants = [(False, True, 0)]
     if cascade:
         variants += [(False, False, 0), (True, True, 0), (True, False, 0)]
-    nested = nest > 0 and min(len(lp) for lp in loops) >= NEST_MIN_LOOP
-    if nested and sum(len(lp) for lp in loops) >= NEST_MIN_TOTAL:
+    sizes = [len(lp) for lp in loops]
+    if nest > 0 and min(sizes) >= NEST_MIN_LOOP and sum(sizes) >= NEST_MIN_TOTAL:
         variants.insert(0, (False, True, nest))
     for ring_all, recombine, level in variants:
         if ring_all and best_q > 0.05:
@@ -595,6 +598,13 @@ def mesh_region(
     return best
 
 
+def _corner_cap(points: np.ndarray, loops) -> float:
+    """The best minimum the corners allow: a convex corner of angle theta caps the quality of
+    the quad covering it at sin(theta)."""
+    ang = np.concatenate([interior_angles(points[lp]) for lp in loops])
+    return float(np.sin(np.clip(ang, 1e-3, np.pi / 2)).min())
+
+
 def _single_loop(points: np.ndarray, loop: np.ndarray):
     """A loop that needs no coarse level: one convex quad, a mapped grid or an O-grid (else None)."""
     if len(loop) == 4 and scaled_jacobian(points, loop[None])[0] > 0.3:
@@ -606,25 +616,29 @@ def _single_loop(points: np.ndarray, loop: np.ndarray):
     return ogrid(points, loop)
 
 
+def _append_interior(pts: list, coarse_ids, CP: np.ndarray) -> np.ndarray:
+    """Append the coarse mesh's interior nodes (``CP`` past its boundary) to ``pts``; return
+    the fine id of every coarse node."""
+    n_c = len(coarse_ids)
+    fid = np.concatenate([np.array(coarse_ids), np.arange(len(pts), len(pts) + len(CP) - n_c)])
+    pts.extend(CP[n_c:])
+    return fid
+
+
 def _coarse_elements(pts: list, work, C, cl_idx, coarse_ids, fixed_edges: set, recombine: bool, nested: int, smooth_iterations: int) -> list[list[int]]:
     """The coarse mesh of the coarse region ``C`` / ``cl_idx`` (coarse vertex k is fine node
     ``coarse_ids[k]``) as elements in fine ids, its interior nodes appended to ``pts``: the
     triangulation (recombined into quads where ``recombine``), or with ``nested`` an all-quad
     mesh by :func:`mesh_region` one level down."""
-    P = np.array(pts)
-    n_c = len(coarse_ids)
     if nested:
         # the coarse level is itself an all-quad mesh of the coarse boundary (this mesher, one
         # level down): its irregular nodes are a quarter as dense once refined
         CP, CQ = mesh_region(C, cl_idx, smooth_iterations=smooth_iterations, nest=nested - 1, cascade=False)
-        ang = np.concatenate([interior_angles(C[lp]) for lp in cl_idx])
-        cap = float(np.sin(np.clip(ang, 1e-3, np.pi / 2)).min())  # what the corners allow
-        if scaled_jacobian(CP, CQ).min() < min(NEST_COARSE_MIN, 0.9 * cap):
+        if scaled_jacobian(CP, CQ).min() < min(NEST_COARSE_MIN, 0.9 * _corner_cap(C, cl_idx)):
             raise MeshingError("the nested coarse mesh is poor")
-        fid = np.concatenate([np.array(coarse_ids), np.arange(len(pts), len(pts) + len(CP) - n_c)])
-        pts.extend(CP[n_c:])
-        return [list(q) for q in fid[CQ]]
+        return [list(q) for q in _append_interior(pts, coarse_ids, CP)[CQ]]
     size = _size_field(C, cl_idx)
+    P = np.array(pts)
     fine_region = shapely.Polygon(P[work[0]], [P[h] for h in work[1:]])
     fine_bnd = shapely.MultiLineString([np.vstack([P[lp], P[lp[:1]]]) for lp in work])
     shapely.prepare(fine_region)
@@ -636,10 +650,7 @@ def _coarse_elements(pts: list, work, C, cl_idx, coarse_ids, fixed_edges: set, r
         return bool(fine_region.contains(pt)) and fine_bnd.distance(pt) > 0.4 * h
 
     CP, tris = triangulate_region(C, cl_idx, size=size, accept=accept)
-    # coarse id -> fine id
-    fid = np.concatenate([np.array(coarse_ids), np.arange(len(pts), len(pts) + len(CP) - n_c)])
-    pts.extend(CP[n_c:])
-    tris_f = fid[tris]
+    tris_f = _append_interior(pts, coarse_ids, CP)[tris]
     if not recombine:
         return [list(t) for t in tris_f]
     cq, ct = _recombine(np.array(pts), tris_f, fixed_edges, min_quality=0.55)

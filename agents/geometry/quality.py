@@ -31,6 +31,12 @@ def corner_jacobians(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
         quads: ``(m, 4)`` int node ids, counter-clockwise.
     """
     e1, e2 = _corner_vectors(np.asarray(points, dtype=float)[:, :2], np.asarray(quads))
+    return corner_scaled_jacobian(e1, e2)
+
+
+def corner_scaled_jacobian(e1: np.ndarray, e2: np.ndarray) -> np.ndarray:
+    """Scaled Jacobian of 2D corners given their edge vectors ``(..., 2)``: e1 to the next node,
+    e2 to the previous one; -1 where an edge has no length."""
     crs = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
     den = np.linalg.norm(e1, axis=-1) * np.linalg.norm(e2, axis=-1)
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .quality import scaled_jacobian
+from .quality import corner_scaled_jacobian, scaled_jacobian
 
 __all__ = [
     "node_quads",
@@ -157,16 +157,6 @@ def angle_based_smooth(
 _DIRS = np.array([[np.cos(t), np.sin(t)] for t in np.linspace(0, 2 * np.pi, 8, endpoint=False)])
 
 
-def _cross2(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
-
-
-def _corner(e1: np.ndarray, e2: np.ndarray) -> np.ndarray:
-    """Scaled Jacobian of the corner spanned by edges e1 (to the next node) and e2 (to the previous)."""
-    den = np.sqrt((e1 * e1).sum(-1) * (e2 * e2).sum(-1))
-    return np.where(den > 0, _cross2(e1, e2) / np.where(den > 0, den, 1.0), -1.0)
-
-
 class _Rings:
     """The quads around a group of nodes that share no quad, padded to one width.
 
@@ -185,7 +175,7 @@ class _Rings:
         k = np.argmax(ring == group[:, None, None], axis=2)
         take = lambda off: np.take_along_axis(ring, ((k + off) % 4)[..., None], axis=2)[..., 0]  # noqa: E731
         self.A, self.D, self.B = pts[take(1)], pts[take(2)], pts[take(3)]
-        self.cd = _corner(self.B - self.D, self.A - self.D)  # (G, R)
+        self.cd = corner_scaled_jacobian(self.B - self.D, self.A - self.D)  # (G, R)
         self.n = 4.0 * counts
 
     def quality(self, X: np.ndarray) -> np.ndarray:
@@ -193,9 +183,9 @@ class _Rings:
         plus 0.2 times their mean (the mean breaks near-ties toward better quads overall)."""
         x = X[:, :, None, :]  # (G, C, 1, 2)
         A, B, D = self.A[:, None], self.B[:, None], self.D[:, None]
-        ci = _corner(A - x, B - x)
-        ca = _corner(D - A, x - A)
-        cb = _corner(x - B, D - B)
+        ci = corner_scaled_jacobian(A - x, B - x)
+        ca = corner_scaled_jacobian(D - A, x - A)
+        cb = corner_scaled_jacobian(x - B, D - B)
         cd = np.broadcast_to(self.cd[:, None], ci.shape)
         corners = np.stack([ci, ca, cb, cd], axis=-1)  # (G, C, R, 4)
         mn = corners.min(axis=(2, 3))
@@ -224,7 +214,7 @@ def _independent_groups(visit: np.ndarray, quads: np.ndarray, ptr: np.ndarray, i
 def _optimize_group(pts: np.ndarray, rings: _Rings, group: np.ndarray) -> bool:
     """Compass search for every node of ``group`` at once; moves them in ``pts``."""
     X0 = pts[group]
-    w = rings.valid.sum(1)[:, None]
+    w = rings.valid.sum(1)[:, None]  # each node's number of quads
     m = rings.valid[..., None]
     starts = np.stack(
         [
@@ -238,7 +228,7 @@ def _optimize_group(pts: np.ndarray, rings: _Rings, group: np.ndarray) -> bool:
     j = np.argmax(vals, axis=1)
     r = np.arange(len(group))
     best, best_p = vals[r, j], starts[r, j]
-    scale = (np.linalg.norm(rings.A - X0[:, None], axis=2) * rings.valid).sum(1) / rings.valid.sum(1)
+    scale = (np.linalg.norm(rings.A - X0[:, None], axis=2) * rings.valid).sum(1) / w[:, 0]
     h = scale / 3.0
     for _step in range(40):
         active = h > 5e-3 * scale
