@@ -36,6 +36,7 @@ from agents.geometry.quality import scaled_jacobian
 from agents.geometry.smoothing import smooth
 
 from .errors import MeshingError
+from .repair import repair_patches
 
 __all__ = ["mesh_region"]
 
@@ -524,8 +525,19 @@ NEST_KEEP = 0.85
 NEST_COARSE_MIN = 0.25
 
 
+#: the plain variant's quads under this scaled Jacobian are remeshed in patches (see
+#: :func:`mesh_region`'s ``repair``)
+REPAIR_BELOW = 0.4
+
+
 def mesh_region(
-    points: np.ndarray, loops: Sequence[np.ndarray], *, smooth_iterations: int = 12, nest: int = 0, cascade: bool = True
+    points: np.ndarray,
+    loops: Sequence[np.ndarray],
+    *,
+    smooth_iterations: int = 12,
+    nest: int = 0,
+    cascade: bool = True,
+    repair: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """All-quad mesh of a planar region whose boundary node total is even.
 
@@ -550,6 +562,10 @@ def mesh_region(
         smooth_iterations: smoothing sweeps after refinement.
         nest: levels of nested coarse meshes to try (0: none).
         cascade: try the variants after the first (False: the first or a MeshingError).
+        repair: where the plain variant has quads under :data:`REPAIR_BELOW` (or 0.9 of what
+            the corners allow), remesh the patches around them first
+            (:func:`dmsh_cad.repair.repair_patches`, by this function without repair); the
+            cascade goes on only where the minimum is still short.
 
     Returns:
         ``(points, quads)``: ``(n + k, 2)`` coordinates whose first n rows are the input nodes,
@@ -564,7 +580,8 @@ def mesh_region(
         raise MeshingError("the boundary node total is odd")
     if len(loops) == 1 and (direct := _single_loop(points, loops[0])) is not None:
         return direct
-    good_enough = min(0.2, 0.8 * _corner_cap(points, loops))
+    cap = _corner_cap(points, loops)
+    good_enough, repair_below = min(0.2, 0.8 * cap), min(REPAIR_BELOW, 0.9 * cap)
     best, best_q, errors, nested_q = None, -np.inf, [], -np.inf
     variants = [(False, True, 0)]
     if cascade:
@@ -581,6 +598,8 @@ def mesh_region(
             errors.append(str(exc))
             continue
         q = float(scaled_jacobian(P, Q).min())
+        if repair and q < repair_below and not (level or ring_all) and recombine:
+            P, Q, q = _repaired(points, P, Q, q, repair_below, smooth_iterations)
         if level:
             nested_q = q
         elif best is not None and nested_q >= NEST_KEEP * q:
@@ -596,6 +615,18 @@ def mesh_region(
             "no variant gave a valid mesh" + (f" ({errors[-1]})" if errors else " (inverted quads)")
         )
     return best
+
+
+def _repaired(points, P, Q, q: float, target: float, smooth_iterations: int):
+    """``(P, Q, min)`` of the mesh with the patches around its quads under ``target``
+    remeshed, where that raises its minimum; else the mesh as it was."""
+
+    def patch_mesher(p, lps):
+        return mesh_region(p, lps, smooth_iterations=smooth_iterations, repair=False)
+
+    RP, RQ = repair_patches(P, Q, len(points), target, patch_mesher)
+    rq = float(scaled_jacobian(RP, RQ).min())
+    return (RP, RQ, rq) if rq > q else (P, Q, q)
 
 
 def _corner_cap(points: np.ndarray, loops) -> float:

@@ -26,9 +26,10 @@ from typing import Literal, get_args
 import numpy as np
 
 import occ_bridge as ob
+from agents.geometry.loops import signed_area
 
 from .blocks import Block
-from .decompose import decompose
+from .decompose import apply_cuts, decompose
 from .errors import MeshingError
 from .faces import FacePlan
 from .intervals import IntervalProblem, assign_intervals
@@ -36,6 +37,7 @@ from .parity import counted_edges
 from .sampling import EdgeSampling
 from .sizing import node_fractions
 from .submap import eligible_types
+from .unionfind import UnionFind
 
 __all__ = ["Layout", "plan_layout", "apply_layout", "cut_block", "sides_match", "Decompose", "DECOMPOSE_NAMES"]
 
@@ -50,6 +52,15 @@ CUT_FRAMES = ("uv", "band")
 #: the program may refine an edge to balance a block, never coarsen it (a coarser boundary
 #: costs the unstructured meshers their minimum: ftc10 0.383 -> 0.244 at 0.6)
 PIECE_LOWER = 1.0
+#: whether a face some of whose cut blocks do not balance keeps the cuts of the balanced ones
+#: (see :func:`plan_layout`); otherwise it is not cut. Off by default: measured on 2026-12-16
+#: (repair on both sides) it takes box_sides' irregular share 0.204 -> 0.145 and its mean
+#: 0.914 -> 0.922, featuretype's 0.140 -> 0.134, but ctc03's mean 0.923 -> 0.918, and costs
+#: 1.5-2x the time on ctc03 and featuretype: "auto" meshes each such face whole as well
+#: wherever its cut mesh's 3D minimum is under 0.6, and often keeps the whole one
+PARTIAL_CUTS = False
+#: ... where the balanced blocks cover at least this share of the face's area
+PARTIAL_MIN_SHARE = 0.5
 #: a cut has at least this many segments, so that no block of two or three curves is left with
 #: fewer than four nodes
 CUT_LOWER = 2
@@ -92,6 +103,9 @@ class Layout:
             traversals; ``balanced`` face -> per SubBlock whether its submap balance holds.
         seconds: time of the integer program.
         even: edges whose nodes are spread evenly (the long sides of thin strips).
+        partial: faces cut only along the cuts that bound a balanced block (see
+            :func:`plan_layout`): their unbalanced blocks are the remainder, meshed
+            unstructured.
     """
 
     breaks: dict
@@ -102,6 +116,7 @@ class Layout:
     balanced: dict = field(default_factory=dict)
     seconds: float = 0.0
     even: set = field(default_factory=set)
+    partial: set = field(default_factory=set)
 
     @property
     def counts(self) -> np.ndarray:
@@ -119,12 +134,15 @@ class Layout:
         return np.interp(j, np.arange(len(fine_fractions)), fine_fractions)
 
     def keeps_cuts(self, face: int) -> bool:
-        """Whether the face is meshed as its blocks: only where every block of it that a cut
-        made is balanced for a submap. Blocks left to the unstructured methods add corners
-        (irregular nodes) and fronts without a structured gain, so such a face is meshed
-        whole on the same nodes (its total is even: each block's is, and every cut node is
-        counted twice)."""
-        return all(self.balanced[face]) or not self.is_cut(face)
+        """Whether the face is meshed as its blocks: where every block of it that a cut made
+        is balanced for a submap, or (a :attr:`partial` face) some are and the rest is the
+        remainder the unstructured methods take. Otherwise the blocks left to the unstructured
+        methods would add corners (irregular nodes) and fronts without a structured gain, so
+        such a face is meshed whole on the same nodes (its total is even: each block's is,
+        and every cut node is counted twice)."""
+        if all(self.balanced[face]) or not self.is_cut(face):
+            return True
+        return face in self.partial and any(self.balanced[face])
 
     def is_cut(self, face: int, block: int | None = None) -> bool:
         """Whether a cut bounds the face (or its sub-block ``block``)."""
@@ -191,6 +209,40 @@ def cut_block(points: np.ndarray, loops, h: float, corner: np.ndarray | None = N
     return tuple(cuts), tuple(blocks), tuple(kinds)
 
 
+def kept_cuts(points, loops, cuts, blocks, kinds, keep: frozenset):
+    """A decomposition cut along only the cuts in ``keep`` (``(a, b)`` pairs, either way
+    round), less any cut that no longer separates two blocks (a hole's cut whose partner was
+    dropped: a bridge of the graph whose nodes are the loops and whose edges are the cuts).
+    A block made the same as before keeps its kind; a merged one is a ``"hole cut"`` block
+    where the region has holes, a ``"split"`` one otherwise.
+
+    Returns:
+        ``(cuts, blocks, kinds)`` as :func:`cut_block` has them.
+    """
+    kept = [c for c in cuts if c in keep or c[::-1] in keep]
+    loop_of = {int(i): k for k, lp in enumerate(loops) for i in lp}
+    ends = [(loop_of[int(a)], loop_of[int(b)]) for a, b in kept]
+    kept = [c for i, c in enumerate(kept) if not _is_bridge(ends, i, len(loops))]
+    if not kept:
+        return (), (tuple(loops),), ("whole",)
+    before = {frozenset(np.asarray(b[0]).tolist()): k for b, k in zip(blocks, kinds)}
+    merged = "hole cut" if len(loops) > 1 else "split"
+    new = apply_cuts(points, loops, kept)
+    return tuple(kept), tuple(new), tuple(before.get(frozenset(b[0].tolist()), merged) for b in new)
+
+
+def _is_bridge(ends: list[tuple[int, int]], i: int, n: int) -> bool:
+    """Whether edge ``i`` of a multigraph on ``n`` nodes (``ends`` per edge) lies on no cycle."""
+    a, b = ends[i]
+    if a == b:
+        return False
+    sets = UnionFind(n)
+    for k, (p, q) in enumerate(ends):
+        if k != i:
+            sets.union(p, q)
+    return sets.find(a) != sets.find(b)
+
+
 def spacing_at(block: Block) -> np.ndarray:
     """``(n,)`` the boundary spacing at each point of a block: the mean length of its two
     segments (in the block's frame)."""
@@ -201,9 +253,12 @@ def spacing_at(block: Block) -> np.ndarray:
     return h
 
 
-def decompose_block(block: Block, size: float, decomposition: str, cuts: list, counts: np.ndarray) -> list[SubBlock]:
+def decompose_block(
+    block: Block, size: float, decomposition: str, cuts: list, counts: np.ndarray, keep: frozenset | None = None
+) -> list[SubBlock]:
     """The block's sub-blocks on the fine sampling (its cuts appended to ``cuts`` as
-    ``(face, key_a, key_b, ideal count)``)."""
+    ``(face, key_a, key_b, ideal count)``); ``keep``: only those cuts (point pairs) of the
+    decomposition are made (see :func:`kept_cuts`)."""
     h = spacing_at(block)
     if decomposition == "none":
         d_cuts, d_blocks, kinds = (), (block.loops,), ("whole",)
@@ -214,6 +269,8 @@ def decompose_block(block: Block, size: float, decomposition: str, cuts: list, c
         corner = np.array([j == 0 or j == counts[e] for e, j in block.keys])  # CAD vertices
         rule_h = 0.5 * (size + float(np.median(h)))
         d_cuts, d_blocks, kinds = cut_block(block.points, block.loops, rule_h, corner)
+        if keep is not None:
+            d_cuts, d_blocks, kinds = kept_cuts(block.points, block.loops, d_cuts, d_blocks, kinds, keep)
     h_cut = min(size, float(np.median(h)))  # a cut's nodes: the block's spacing, evenly
     keys = block.keys
     cut_of = {}
@@ -272,23 +329,56 @@ def plan_layout(
 ) -> Layout:
     """Cuts and corners on the fine sampling, then every count at once (see the module).
 
+    A face some of whose cut blocks do not balance keeps only the cuts that bound a balanced
+    block: the unbalanced blocks on both sides of every other cut merge into one remainder
+    that the unstructured methods mesh (:func:`remainder_cuts`). A face none of whose cut
+    blocks balances, or that still does not balance so cut, is not cut. The cuts dropped would
+    still leave breaks on the face's edges, so the program runs again after each change; a
+    face only ever goes from all its cuts to some to none, so that ends.
+
     ``at_least``: the fine counts are the least each piece may have (counts a user gave).
     ``strips``: ``(edges, counts)`` of :func:`dmsh_cad.sizing.match_strip_sides`: those edges
     (the long sides of thin strips) get at least those counts, evenly spaced."""
     strips = strips or (set(), fine.counts)
-    layout = _solve(model, plans, fine, size, decomposition, at_least, set(), strips)
-    # a face whose cut blocks do not all balance is not cut (see Layout.keeps_cuts); its cuts
-    # would still leave breaks on its edges, so the program runs again without them
-    whole = {f for f in layout.faces if not layout.keeps_cuts(f)}
-    if whole:
-        seconds = layout.seconds
-        layout = _solve(model, plans, fine, size, decomposition, at_least, whole, strips)
-        layout.seconds += seconds
+    keep: dict[int, frozenset] = {}
+    layout = _solve(model, plans, fine, size, decomposition, at_least, keep, strips)
+    seconds = layout.seconds
+    while drop := {
+        f: remainder_cuts(layout, f) if PARTIAL_CUTS and f not in keep else frozenset()
+        for f in layout.faces
+        if not layout.keeps_cuts(f)
+    }:
+        keep.update(drop)
+        layout = _solve(model, plans, fine, size, decomposition, at_least, keep, strips)
+        seconds += layout.seconds
+    layout.seconds = seconds
     return layout
 
 
-def _solve(model, plans, fine: EdgeSampling, size: float, decomposition: str, at_least: bool, whole: set, strips) -> Layout:
-    """One pass of :func:`plan_layout`: the faces in ``whole`` are not cut."""
+def remainder_cuts(layout: Layout, face: int) -> frozenset:
+    """The cuts of a face (as ``(a, b)`` fine point pairs) that bound a balanced block; empty
+    where the balanced blocks cover less than :data:`PARTIAL_MIN_SHARE` of the face's area
+    (the remainder would be most of the face, meshed by the same methods as the whole face, and
+    "auto" then meshes it whole as well to compare)."""
+    subs = layout.faces[face]
+    area = np.array([_block_area(sb.block.points, sb.loops) for sb in subs])
+    if area[np.array(layout.balanced[face], dtype=bool)].sum() < PARTIAL_MIN_SHARE * area.sum():
+        return frozenset()
+    sides: dict[int, list[bool]] = {}
+    for w, ok in zip(layout.walks[face], layout.balanced[face]):
+        for c in {tr[3] for lp in w for tr in lp if tr[3] >= 0}:
+            sides.setdefault(c, []).append(ok)
+    pair = {c: ab for sb in subs for ab, (c, fwd) in sb.cut_of.items() if fwd}
+    return frozenset(pair[c] for c, ok in sides.items() if any(ok))
+
+
+def _block_area(points: np.ndarray, loops) -> float:
+    """The area of a block (its holes' signed areas are negative)."""
+    return float(sum(signed_area(points[np.asarray(lp)]) for lp in loops))
+
+
+def _solve(model, plans, fine: EdgeSampling, size: float, decomposition: str, at_least: bool, keep: dict, strips) -> Layout:
+    """One pass of :func:`plan_layout`: the faces in ``keep`` keep only those cuts."""
     E = len(model.edges)
     breaks: list[set[int]] = [{0, int(fine.counts[e])} for e in range(E)]
     cuts: list = []
@@ -296,8 +386,8 @@ def _solve(model, plans, fine: EdgeSampling, size: float, decomposition: str, at
     for f, plan in enumerate(plans):
         b, can_cut = layout_block(model, plan)
         if b is not None:
-            how = decomposition if can_cut and f not in whole else "none"
-            faces[f] = decompose_block(b, size, how, cuts, fine.counts)
+            how = decomposition if can_cut and keep.get(f, True) else "none"
+            faces[f] = decompose_block(b, size, how, cuts, fine.counts, keep.get(f))
     for subs in faces.values():
         for sb in subs:
             for e, j in sb.types:
@@ -325,7 +415,8 @@ def _solve(model, plans, fine: EdgeSampling, size: float, decomposition: str, at
     for f, subs in faces.items():
         balanced[f] = [bool(x) and bool(sb.types) for x, sb in zip(sol.balanced[k : k + len(subs)], subs)]
         k += len(subs)
-    return Layout(br, pieces, cut_list, faces, walks, balanced, sol.seconds, set(least))
+    partial = {f for f, k in keep.items() if k}
+    return Layout(br, pieces, cut_list, faces, walks, balanced, sol.seconds, set(least), partial)
 
 
 #: a four-sided face is a thin strip when its long sides have at least this many times the

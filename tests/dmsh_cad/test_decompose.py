@@ -299,3 +299,35 @@ def test_random_holed_plates(region):
     points, loops = region
     d = dc.decompose(points, loops, H)
     check(points, loops, d)
+
+
+def test_kept_cuts_merge_the_blocks_of_the_dropped_ones():
+    """dmsh_cad.layout.kept_cuts: only the cuts kept are made; a hole cut whose partner is
+    dropped goes too (it would be a slit); blocks made as before keep their kind."""
+    from dmsh_cad.layout import kept_cuts
+
+    holes = [hole((x, 1), 0.35) for x in (1, 2, 3)]
+    points, loops = prepare_region(polyline(rect(4, 2)), holes)
+    d = dc.decompose(points, loops, H, reflex=False)
+    assert len(d.cuts) >= 4 and all(len(b) == 1 for b in d.blocks)
+    total = shapely.Polygon(points[loops[0]], [points[lp] for lp in loops[1:]]).area
+
+    def area(blocks):
+        return sum(shapely.Polygon(points[b[0]], [points[lp] for lp in b[1:]]).area for b in blocks)
+
+    # every cut kept: the same blocks
+    cuts, blocks, kinds = kept_cuts(points, loops, d.cuts, d.blocks, d.kinds, frozenset(d.cuts))
+    assert cuts == d.cuts and kinds == d.kinds and len(blocks) == len(d.blocks)
+    # the cuts touching the first hole's loop kept, one of them reversed: the other holes stay
+    # holes of one remainder block, and no cut is a slit
+    first = set(loops[1].tolist())
+    keep = [c for c in d.cuts if c[0] in first or c[1] in first]
+    keep_set = frozenset([keep[0][::-1], *keep[1:]])
+    cuts, blocks, kinds = kept_cuts(points, loops, d.cuts, d.blocks, d.kinds, keep_set)
+    assert set(cuts) <= set(keep) and cuts
+    assert area(blocks) == pytest.approx(total)
+    assert sum(len(b) - 1 for b in blocks) == 2  # the two other holes, uncut
+    assert "hole cut" in kinds
+    # one cut alone (every cut here ends on a hole): a slit, so nothing is cut
+    cuts, blocks, kinds = kept_cuts(points, loops, d.cuts, d.blocks, d.kinds, frozenset(d.cuts[:1]))
+    assert cuts == () and kinds == ("whole",) and len(blocks) == 1 and len(blocks[0]) == len(loops)

@@ -2,7 +2,9 @@
 
 The hashes were made on commit 4b07cbb (before the surface pipeline was split into stages) and
 moved on 2026-12-16 by the fallback's vectorised node optimisation and turn-aware parity paths
-(bracket 3440 -> 3438 quads, the bearing shaft 1628 -> 1622; the cylinder has no fallback face).
+(bracket 3440 -> 3438 quads, the bearing shaft 1628 -> 1622; the cylinder has no fallback face),
+and again on 2026-12-16 by the fallback's patch repair (base_interface 19438 -> 19472 quads, the
+same minimum 0.377, mean 0.942 and irregular share 0.170; the others unchanged).
 A change that alters meshes on purpose moves the pin, with a before/after table in its commit.
 ``decompose="none"`` is the pipeline without the decompose and intervals stages (the T-join
 parity, no cuts, no submapping): it still reproduces these meshes exactly.
@@ -23,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 PINNED = {
     "samples/step/bracket.step": (3438, "01a8e0c3056ab38b"),
-    "samples/step/trimesh_base_interface.step": (19438, "5d879bf65d87e31f"),
+    "samples/step/trimesh_base_interface.step": (19472, "75d63d2cd54279d8"),
     "samples/step/cylinder.step": (994, "da86c6f75d314f75"),
     "tests/data/mechanism_assembly_support_bearing_shaft.stp": (1622, "6b1889521aa5f754"),
 }
