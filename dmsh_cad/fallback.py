@@ -621,8 +621,8 @@ def _repaired(points, P, Q, q: float, target: float, smooth_iterations: int):
     """``(P, Q, min)`` of the mesh with the patches around its quads under ``target``
     remeshed, where that raises its minimum; else the mesh as it was."""
 
-    def patch_mesher(p, lps):
-        return mesh_region(p, lps, smooth_iterations=smooth_iterations, repair=False)
+    def patch_mesher(p, lps):  # the plain variant only: the cascade's cost, for a small patch
+        return mesh_region(p, lps, smooth_iterations=smooth_iterations, cascade=False, repair=False)
 
     RP, RQ = repair_patches(P, Q, len(points), target, patch_mesher)
     rq = float(scaled_jacobian(RP, RQ).min())
