@@ -54,7 +54,7 @@ CUT_FRAMES = ("uv", "band")
 PIECE_LOWER = 1.0
 #: whether a face some of whose cut blocks do not balance keeps the cuts of the balanced ones
 #: (see :func:`plan_layout`); otherwise it is not cut. Off by default: measured on 2026-12-16
-#: (repair on both sides) it takes box_sides' irregular share 0.204 -> 0.145 and its mean
+#: (both sides with the first patch repair, which ran the whole cascade per patch) it takes box_sides' irregular share 0.204 -> 0.145 and its mean
 #: 0.914 -> 0.922, featuretype's 0.140 -> 0.134, but ctc03's mean 0.923 -> 0.918, and costs
 #: 1.5-2x the time on ctc03 and featuretype: "auto" meshes each such face whole as well
 #: wherever its cut mesh's 3D minimum is under 0.6, and often keeps the whole one
@@ -329,8 +329,8 @@ def plan_layout(
 ) -> Layout:
     """Cuts and corners on the fine sampling, then every count at once (see the module).
 
-    A face some of whose cut blocks do not balance keeps only the cuts that bound a balanced
-    block: the unbalanced blocks on both sides of every other cut merge into one remainder
+    A face some of whose cut blocks do not balance is not cut; with :data:`PARTIAL_CUTS` it
+    keeps the cuts that bound a balanced block instead: the unbalanced blocks on both sides of every other cut merge into one remainder
     that the unstructured methods mesh (:func:`remainder_cuts`). A face none of whose cut
     blocks balances, or that still does not balance so cut, is not cut. The cuts dropped would
     still leave breaks on the face's edges, so the program runs again after each change; a

@@ -118,8 +118,9 @@ def repair_patches(
         if loops is None:
             continue
         nodes = np.concatenate(loops)
+        local = np.split(np.arange(len(nodes)), np.cumsum([len(lp) for lp in loops])[:-1])
         try:
-            RP, RQ = mesher(P[nodes], [np.arange(s, s + len(lp)) for s, lp in zip(np.cumsum([0] + [len(lp) for lp in loops]), loops)])
+            RP, RQ = mesher(P[nodes], local)
         except MeshingError:
             continue
         if float(scaled_jacobian(RP, RQ).min()) <= float(sj[comp].min()):

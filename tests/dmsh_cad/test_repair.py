@@ -5,6 +5,7 @@ import numpy as np
 
 from agents.geometry.quality import scaled_jacobian
 from dmsh_cad.fallback import mesh_region
+from dmsh_cad.mesh import QuadMesh
 from dmsh_cad.repair import patch_loops, repair_patches
 
 
@@ -27,14 +28,12 @@ def mesher(p, loops):
 
 def test_patch_loops_of_a_ring_of_quads():
     P, Q, nb = grid(4)
-
     ring = np.array([k for k in range(len(Q)) if k not in (5, 6, 9, 10)])  # the 12 outer quads
     loops = patch_loops(P, Q[ring])
     assert loops is not None and len(loops) == 2
     assert len(loops[0]) == 16 and len(loops[1]) == 8  # the square's boundary, the hole's
     # two quads meeting at a node only: the boundary pinches there
     assert patch_loops(P, Q[[0, 5]]) is None
-
 
 
 def test_a_poor_quad_is_mended_and_the_rest_kept():
@@ -50,15 +49,12 @@ def test_a_poor_quad_is_mended_and_the_rest_kept():
     assert after.min() > before.min() + 0.2
     np.testing.assert_array_equal(RP[:nb], P0[:nb])  # the boundary kept, in order
     # conforming: every edge in one or two quads, the ones in one exactly the boundary's
-    edges = {}
-    for q in RQ:
-        for a, b in zip(q, np.roll(q, -1)):
-            edges[(min(a, b), max(a, b))] = edges.get((min(a, b), max(a, b)), 0) + 1
-    assert set(edges.values()) <= {1, 2}
-    open_edges = {e for e, c in edges.items() if c == 1}
+    mesh = QuadMesh(RP, RQ)
+    assert set(mesh.edge_use.tolist()) <= {1, 2}
+    open_edges = {tuple(e) for e in np.sort(mesh.boundary_edges, axis=1).tolist()}
     assert open_edges == {(min(a, b), max(a, b)) for a, b in zip(range(nb), np.roll(np.arange(nb), -1))}
     # the quads far from the poor ones are the same
-    far = [q for q in Q.tolist() if max(np.abs(P0[q].mean(axis=0) - P0[k]).max(), 0) > 0.45]
+    far = [q for q in Q.tolist() if np.abs(P0[q].mean(axis=0) - P0[k]).max() > 0.45]
     kept = {tuple(q) for q in np.asarray(RP[RQ]).round(12).reshape(-1, 8).tolist()}
     assert all(tuple(np.asarray(P[q]).round(12).ravel().tolist()) in kept for q in far)
 
