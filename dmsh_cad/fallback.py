@@ -35,6 +35,7 @@ from agents.geometry.loops import interior_angles
 from agents.geometry.quality import scaled_jacobian
 from agents.geometry.smoothing import smooth
 
+from .cleanup import clean_up_elements, ideal_valence
 from .errors import MeshingError
 from .repair import repair_patches
 
@@ -239,7 +240,9 @@ def _bad_chords(P: np.ndarray, work, segs_all) -> list[tuple[int, int, int]]:
 # step 2: recombination of triangles into quads
 # ------------------------------------------------------------------------------------------
 def _recombine(P: np.ndarray, tris: np.ndarray, fixed_edges: set, min_quality: float):
-    """Greedy merge of adjacent triangle pairs into convex quads of the best quality first."""
+    """Merge adjacent triangle pairs into convex quads: greedily, the best quality first, then
+    along augmenting paths (:func:`_augment`) so that few triangles are left over (each left
+    over triangle becomes a 3-valent node once refined)."""
     owner: dict[tuple[int, int], int] = {}
     for k, t in enumerate(tris):
         for i in range(3):
@@ -260,14 +263,64 @@ def _recombine(P: np.ndarray, tris: np.ndarray, fixed_edges: set, min_quality: f
         if sj >= min_quality:
             cands.append((-sj, k, k2, tuple(q)))
     cands.sort()
-    used = np.zeros(len(tris), dtype=bool)
-    quads = []
+    mate = np.full(len(tris), -1, dtype=np.int64)
+    pair_quad: dict[tuple[int, int], tuple] = {}
+    nbrs: list[list[int]] = [[] for _ in tris]
     for _, k, k2, q in cands:
-        if used[k] or used[k2]:
+        pair_quad[(k, k2)] = pair_quad[(k2, k)] = q
+        nbrs[k].append(k2)
+        nbrs[k2].append(k)
+        if mate[k] < 0 and mate[k2] < 0:
+            mate[k], mate[k2] = k2, k
+    if AUGMENT_DEPTH:
+        _augment(mate, nbrs, AUGMENT_DEPTH)
+    quads = [list(pair_quad[(k, int(mate[k]))]) for k in range(len(tris)) if k < mate[k]]
+    return quads, [list(t) for k, t in enumerate(tris) if mate[k] < 0]
+
+
+#: longest alternating path (in matched pairs passed through) searched from a left-over triangle
+AUGMENT_DEPTH = 8
+
+
+def _augment(mate: np.ndarray, nbrs: list[list[int]], depth: int) -> None:
+    """Grow the matching ``mate`` (triangle -> partner or -1) in place along augmenting paths:
+    from a free triangle through matched pairs to another free triangle, every pair rematched
+    one step along. Breadth first, each triangle entered once per search (blossoms are not
+    handled, so some paths are missed), at most ``depth`` matched pairs long."""
+    for root in range(len(mate)):
+        if mate[root] >= 0:
             continue
-        used[k] = used[k2] = True
-        quads.append(list(q))
-    return quads, [list(t) for k, t in enumerate(tris) if not used[k]]
+        parent = {root: -1}
+        frontier, found = [root], -1
+        for _ in range(depth + 1):
+            nxt = []
+            for u in frontier:
+                for t in nbrs[u]:
+                    if t in parent:
+                        continue
+                    parent[t] = u
+                    if mate[t] < 0:
+                        found = t
+                        break
+                    m = int(mate[t])
+                    if m in parent:
+                        continue
+                    parent[m] = t
+                    nxt.append(m)
+                if found >= 0:
+                    break
+            if found >= 0 or not nxt:
+                break
+            frontier = nxt
+        if found < 0:
+            continue
+        t = found
+        while t >= 0:  # rematch: t with its parent u, then u's old mate's chain further back
+            u = parent[t]
+            prev = parent[u]
+            mate[t], mate[u] = u, t
+            t = prev
+        
 
 
 # ------------------------------------------------------------------------------------------
@@ -583,12 +636,15 @@ def mesh_region(
     cap = _corner_cap(points, loops)
     good_enough, repair_below = min(0.2, 0.8 * cap), min(REPAIR_BELOW, 0.9 * cap)
     best, best_q, errors, nested_q = None, -np.inf, [], -np.inf
-    variants = [(False, True, 0)]
+    first = "clean" if CLEAN_COARSE else "greedy"
+    variants = [(False, first, 0)]
     if cascade:
-        variants += [(False, False, 0), (True, True, 0), (True, False, 0)]
+        if first == "clean":
+            variants.append((False, "greedy", 0))
+        variants += [(False, None, 0), (True, first, 0), (True, None, 0)]
     sizes = [len(lp) for lp in loops]
     if nest > 0 and min(sizes) >= NEST_MIN_LOOP and sum(sizes) >= NEST_MIN_TOTAL:
-        variants.insert(0, (False, True, nest))
+        variants.insert(0, (False, "greedy", nest))
     for ring_all, recombine, level in variants:
         if ring_all and best_q > 0.05:
             break  # the rings help boundaries too coarse for their shape, not merely uneven ones
@@ -656,7 +712,7 @@ def _append_interior(pts: list, coarse_ids, CP: np.ndarray) -> np.ndarray:
     return fid
 
 
-def _coarse_elements(pts: list, work, C, cl_idx, coarse_ids, fixed_edges: set, recombine: bool, nested: int, smooth_iterations: int) -> list[list[int]]:
+def _coarse_elements(pts: list, work, C, cl_idx, coarse_ids, fixed_edges: set, recombine: str | None, nested: int, smooth_iterations: int) -> list[list[int]]:
     """The coarse mesh of the coarse region ``C`` / ``cl_idx`` (coarse vertex k is fine node
     ``coarse_ids[k]``) as elements in fine ids, its interior nodes appended to ``pts``: the
     triangulation (recombined into quads where ``recombine``), or with ``nested`` an all-quad
@@ -681,14 +737,37 @@ def _coarse_elements(pts: list, work, C, cl_idx, coarse_ids, fixed_edges: set, r
         return bool(fine_region.contains(pt)) and fine_bnd.distance(pt) > 0.4 * h
 
     CP, tris = triangulate_region(C, cl_idx, size=size, accept=accept)
+    n0 = len(pts)
     tris_f = _append_interior(pts, coarse_ids, CP)[tris]
     if not recombine:
         return [list(t) for t in tris_f]
     cq, ct = _recombine(np.array(pts), tris_f, fixed_edges, min_quality=0.55)
-    return cq + ct
+    if recombine != "clean":
+        return cq + ct
+    return _cleaned(pts, cq + ct, n0, C, cl_idx, coarse_ids)
 
 
-def _attempt(points, loops, ring_all: bool, recombine: bool, smooth_iterations: int, nested: int = 0):
+#: topological clean-up of the recombined coarse mesh (:mod:`dmsh_cad.cleanup`)
+CLEAN_COARSE = True
+
+
+def _cleaned(pts: list, elems: list[list[int]], n0: int, C, cl_idx, coarse_ids) -> list[list[int]]:
+    """The coarse elements after the topological clean-up (coarse vertices fixed, their ideal
+    valence by the coarse loop's angles), the coarse interior nodes it removed dropped from
+    the tail of ``pts`` (every node from ``n0`` on is a coarse interior node)."""
+    ideal = np.full(len(pts), 4, dtype=np.int64)
+    ids = np.asarray(coarse_ids)
+    ideal[ids] = ideal_valence(C, cl_idx, len(C))
+    fixed = np.zeros(len(pts), dtype=bool)
+    fixed[:n0] = True
+    P, elems, alive = clean_up_elements(np.array(pts), elems, fixed, ideal)
+    alive[:n0] = True
+    new_id = np.cumsum(alive) - 1
+    pts[n0:] = list(P[n0:][alive[n0:]])
+    return [[int(new_id[v]) for v in e] for e in elems]
+
+
+def _attempt(points, loops, ring_all: bool, recombine: str | None, smooth_iterations: int, nested: int = 0):
     region = shapely.Polygon(points[loops[0]], [points[h] for h in loops[1:]])
     pts: list[np.ndarray] = [p for p in points]
     quads: list[list[int]] = []

@@ -1,0 +1,383 @@
+"""Topological clean-up of a planar all-quad mesh: fewer irregular nodes, boundary kept.
+
+A node is *irregular* when its valence (number of mesh edges at it) differs from its ideal: 4
+inside the region; on the boundary ``1 + round(angle / 90 deg)`` (at least 2), so that a node
+on a straight boundary (3 edges in the region) is regular in the assembled mesh once the
+neighbouring region adds its own. Three local operations, each changing only the quads around
+one node, edge or quad:
+
+- **doublet removal**: an interior node with two edges is removed, its two quads merged;
+- **edge rotation**: the edge between two quads is turned to the other diagonal of their
+  hexagon (two ways): its end nodes lose an edge, two nodes of the hexagon gain one;
+- **diagonal collapse**: a quad is collapsed along a diagonal, its two opposite nodes merged
+  (valences ``v + w - 2``) and the two other nodes losing an edge: a quad with two opposite
+  3-valent nodes leaves one regular node.
+
+An operation is taken when it lowers the number of irregular nodes (ties: the sum of squared
+valence deviations) and, after the nodes around it are moved to their best positions
+(:func:`agents.geometry.smoothing.optimize_nodes` on the local quads), the local minimum scaled
+Jacobian is at least the lower of its old value and :data:`KEEP_ABOVE` (never under the mesh's
+minimum before the clean-up). Boundary nodes never move, are never removed and keep their order;
+the result is conforming and all-quad by construction (every operation replaces a union of
+quads by quads with the same boundary). This is the classical clean-up of quad meshes
+(Canann, Muthukrishnan and Phillips, "Topological improvement procedures for quadrilateral
+finite element meshes", 1998), greedily and with a quality guard.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from agents.geometry.loops import interior_angles
+from agents.geometry.quality import scaled_jacobian
+
+__all__ = ["clean_up", "ideal_valence"]
+
+#: an operation may lower the local minimum scaled Jacobian to this (never under the old minimum)
+KEEP_ABOVE = 0.6
+#: passes over the irregular nodes (each pass visits every irregular node once)
+PASSES = 4
+
+
+def ideal_valence(points: np.ndarray, loops: Sequence[np.ndarray], n: int) -> np.ndarray:
+    """``(n,)`` ideal valence of every node: 4 inside, by the interior angle on the loops."""
+    ideal = np.full(n, 4, dtype=np.int64)
+    for lp in loops:
+        ang = interior_angles(np.asarray(points)[lp])
+        ideal[lp] = np.maximum(2, 1 + np.rint(ang / (math.pi / 2)).astype(np.int64))
+    return ideal
+
+
+def element_quality(P: np.ndarray, elems: Sequence[Sequence[int]]) -> np.ndarray:
+    """Per element: the scaled Jacobian of a quad; of a triangle the smallest sine of its
+    angles over that of an equilateral one (1 for equilateral, negative when inverted)."""
+    quads = [e for e in elems if len(e) == 4]
+    tris = [e for e in elems if len(e) == 3]
+    out = np.empty(len(elems))
+    is_quad = np.array([len(e) == 4 for e in elems], dtype=bool)
+    if quads:
+        out[is_quad] = scaled_jacobian(P, np.array(quads, dtype=np.int64))
+    if tris:
+        T = P[np.array(tris, dtype=np.int64)]
+        e1 = np.roll(T, -1, axis=1) - T
+        e2 = np.roll(T, 1, axis=1) - T
+        cross = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
+        norm = np.linalg.norm(e1, axis=-1) * np.linalg.norm(e2, axis=-1)
+        out[~is_quad] = (cross / np.maximum(norm, 1e-300)).min(axis=1) / (math.sqrt(3) / 2)
+    return out
+
+
+class _Mesh:
+    """Mutable elements (quads, or triangles that no operation touches) with node -> element
+    incidence; removed elements are ``None``."""
+
+    def __init__(self, P: np.ndarray, elems, fixed: np.ndarray, ideal: np.ndarray):
+        self.P = np.array(P, dtype=float)
+        self.quads: list[list[int] | None] = [list(map(int, q)) for q in elems]
+        self.of: list[set[int]] = [set() for _ in range(len(P))]
+        for k, q in enumerate(self.quads):
+            for v in q:
+                self.of[v].add(k)
+        self.fixed = fixed
+        self.ideal = ideal
+        self.alive = np.ones(len(P), dtype=bool)
+
+    # -- topology ------------------------------------------------------------------------
+    def nbrs(self, v: int) -> set[int]:
+        out = set()
+        for k in self.of[v]:
+            q = self.quads[k]
+            i = q.index(v)
+            out.add(q[(i + 1) % len(q)])
+            out.add(q[i - 1])
+        return out
+
+    def val(self, v: int) -> int:
+        return len(self.nbrs(v))
+
+    def quad_from(self, k: int, v: int) -> list[int]:
+        """Element ``k`` rotated to start at node ``v``."""
+        q = self.quads[k]
+        i = q.index(v)
+        return q[i:] + q[:i]
+
+    def edge_quads(self, a: int, b: int) -> list[int]:
+        """The elements holding edge ``a-b``, the one with ``a -> b`` counter-clockwise first."""
+        first, second = [], []
+        for k in self.of[a] & self.of[b]:
+            q = self.quad_from(k, a)
+            if q[1] == b:
+                first.append(k)
+            elif q[-1] == b:
+                second.append(k)
+        return first + second
+
+    # -- the energy ------------------------------------------------------------------------
+    def cost(self, changes: dict[int, int]) -> tuple[int, int]:
+        """(change of irregular count, change of squared deviation) for valence changes."""
+        d_irr = d_sq = 0
+        for v, dv in changes.items():
+            if dv == 0:
+                continue
+            w = self.val(v)
+            ideal = self.ideal[v]
+            d_irr += int(w + dv != ideal) - int(w != ideal)
+            d_sq += (w + dv - ideal) ** 2 - (w - ideal) ** 2
+        return d_irr, d_sq
+
+    def legal(self, changes: dict[int, int]) -> bool:
+        """No interior node under 3 edges, no boundary node under 2."""
+        return all(
+            self.val(v) + dv >= (2 if self.fixed[v] else 3) for v, dv in changes.items() if dv < 0
+        )
+
+    # -- geometry guard ---------------------------------------------------------------------
+    def local_quads(self, nodes) -> list[int]:
+        ks = set()
+        for v in nodes:
+            ks |= self.of[v]
+        return sorted(ks)
+
+    def min_sj(self, ks) -> float:
+        elems = [self.quads[k] for k in ks]
+        return float(element_quality(self.P, elems).min()) if elems else 1.0
+
+    def relax(self, movable: list[int], floor: float):
+        """Positions of ``movable`` (free nodes) after a few Jacobi sweeps to the mean of their
+        neighbours, as ``(ids, positions)``; None where the local minimum (triangles included)
+        is then under ``floor``."""
+        ks = self.local_quads(movable)
+        elems = [self.quads[k] for k in ks]
+        movable = np.asarray(movable, dtype=np.int64)
+        nb = [np.fromiter(self.nbrs(int(v)), dtype=np.int64) for v in movable]
+        old = self.P[movable].copy()
+        for _ in range(RELAX_SWEEPS):
+            self.P[movable] = np.array([self.P[n].mean(axis=0) for n in nb])
+        new = self.P[movable].copy()
+        ok = element_quality(self.P, elems).min() >= floor
+        self.P[movable] = old
+        return (movable, new) if ok else None
+
+
+#: Jacobi sweeps of the nodes around an operation before its quality is judged
+RELAX_SWEEPS = 4
+
+
+class _Undo:
+    """Snapshot of the quads and positions an operation touches, to roll it back."""
+
+    def __init__(self, mesh: _Mesh, ks, nodes):
+        self.mesh = mesh
+        self.quads = {k: mesh.quads[k] for k in ks}
+        self.of = {v: set(mesh.of[v]) for v in nodes}
+        self.pos = {v: mesh.P[v].copy() for v in nodes}
+        self.alive = {v: mesh.alive[v] for v in nodes}
+
+    def __call__(self):
+        m = self.mesh
+        for k, q in self.quads.items():
+            m.quads[k] = q
+        for v in self.of:
+            m.of[v] = self.of[v]
+            m.P[v] = self.pos[v]
+            m.alive[v] = self.alive[v]
+
+
+def _try(mesh: _Mesh, ks_before: list[int], nodes: set[int], apply, floor_keep: float) -> bool:
+    """Apply a topological change, relax the free nodes around it, keep it if the guard holds."""
+    old_min = mesh.min_sj(ks_before)
+    ring = set()
+    for v in nodes:
+        ring |= mesh.nbrs(v)
+    touched = nodes | ring
+    undo = _Undo(mesh, mesh.local_quads(touched), touched)
+    apply()
+    live = [v for v in touched if mesh.alive[v]]
+    movable = [v for v in live if not mesh.fixed[v]]
+    if movable:
+        relaxed = mesh.relax(movable, min(old_min, floor_keep))
+    else:
+        relaxed = None if mesh.min_sj(mesh.local_quads(live)) < min(old_min, floor_keep) else ()
+    if relaxed is None:
+        undo()
+        return False
+    if relaxed:
+        ids, pos = relaxed
+        mesh.P[ids] = pos
+    return True
+
+
+def _rotations(mesh: _Mesh, a: int, b: int):
+    """The two rotations of edge ``a-b``: (valence changes, new quads, quads replaced)."""
+    ks = mesh.edge_quads(a, b)
+    if len(ks) != 2 or any(len(mesh.quads[k]) != 4 for k in ks):
+        return []
+    k1, k2 = ks
+    _, _, c, d = mesh.quad_from(k1, a)
+    _, _, e, f = mesh.quad_from(k2, b)
+    if len({a, b, c, d, e, f}) != 6:
+        return []
+    out = []
+    for (p, r), new in (((e, c), ([e, f, b, c], [c, d, a, e])), ((f, d), ([f, b, c, d], [d, a, e, f]))):
+        if r in mesh.nbrs(p):
+            continue
+        out.append(({a: -1, b: -1, p: 1, r: 1}, new, (k1, k2)))
+    return out
+
+
+def _collapses(mesh: _Mesh, k: int):
+    """The two diagonal collapses of quad ``k``: (valence changes, kept node, removed node, quad)."""
+    q = mesh.quads[k]
+    out = []
+    if len(q) != 4:
+        return out
+    for i in (0, 1):
+        a, b, c, d = q[i], q[i + 1], q[(i + 2) % 4], q[(i + 3) % 4]
+        if mesh.fixed[a] and mesh.fixed[c]:
+            continue
+        if c in mesh.nbrs(a) or mesh.nbrs(a) & mesh.nbrs(c) != {b, d}:
+            continue
+        keep, gone = (a, c) if mesh.fixed[a] or not mesh.fixed[c] else (c, a)
+        changes = {keep: mesh.val(gone) - 2, b: -1, d: -1}
+        out.append((changes, keep, gone, k))
+    return out
+
+
+def _do_rotation(mesh: _Mesh, new, ks):
+    def apply():
+        for k, q in zip(ks, new):
+            for v in mesh.quads[k]:
+                mesh.of[v].discard(k)
+            mesh.quads[k] = q
+            for v in q:
+                mesh.of[v].add(k)
+
+    return apply
+
+
+def _do_collapse(mesh: _Mesh, keep: int, gone: int, k: int):
+    def apply():
+        q = mesh.quads[k]
+        for v in q:
+            mesh.of[v].discard(k)
+        mesh.quads[k] = None
+        if not mesh.fixed[keep]:
+            mesh.P[keep] = 0.5 * (mesh.P[keep] + mesh.P[gone])
+        for j in list(mesh.of[gone]):
+            mesh.quads[j] = [keep if v == gone else v for v in mesh.quads[j]]
+            mesh.of[keep].add(j)
+        mesh.of[gone] = set()
+        mesh.alive[gone] = False
+
+    return apply
+
+
+def _do_doublet(mesh: _Mesh, n: int):
+    k1, k2 = sorted(mesh.of[n])
+    if len(mesh.quads[k1]) != 4 or len(mesh.quads[k2]) != 4:
+        return None
+    _, a, x, b = mesh.quad_from(k1, n)
+    q2 = mesh.quad_from(k2, n)
+    if q2[1] != b or q2[3] != a:
+        return None
+    y = q2[2]
+
+    def apply():
+        for k in (k1, k2):
+            for v in mesh.quads[k]:
+                mesh.of[v].discard(k)
+        mesh.quads[k1], mesh.quads[k2] = [a, x, b, y], None
+        for v in (a, x, b, y):
+            mesh.of[v].add(k1)
+        mesh.alive[n] = False
+
+    return apply, (k1, k2), {a, x, b, y}
+
+
+def _improve_at(mesh: _Mesh, v: int, floor_keep: float) -> bool:
+    """Try the operations around node ``v``, best energy change first; True when one is taken."""
+    if not mesh.alive[v]:
+        return False
+    if not mesh.fixed[v] and mesh.val(v) == 2:
+        got = _do_doublet(mesh, v)
+        if got is not None:
+            apply, ks, nodes = got
+            return _try(mesh, list(ks), nodes, apply, floor_keep)
+    cands = []
+    for k in mesh.of[v]:
+        for changes, keep, gone, kk in _collapses(mesh, k):
+            if mesh.legal(changes):
+                cands.append((mesh.cost(changes), "c", (keep, gone, kk)))
+        q = mesh.quads[k]
+        i, m = q.index(v), len(q)
+        for a, b in ((q[i], q[(i + 1) % m]), (q[(i + 1) % m], q[(i + 2) % m])):
+            for changes, new, ks in _rotations(mesh, a, b):
+                if mesh.legal(changes):
+                    cands.append((mesh.cost(changes), "r", (new, ks)))
+    cands.sort(key=lambda c: c[0])
+    seen = set()
+    for cost, kind, args in cands:
+        if cost >= (0, 0):
+            break
+        key = (kind, repr(args))
+        if key in seen:
+            continue
+        seen.add(key)
+        if kind == "c":
+            keep, gone, kk = args
+            nodes = set(mesh.quads[kk])
+            if _try(mesh, sorted(mesh.local_quads(nodes)), nodes, _do_collapse(mesh, keep, gone, kk), floor_keep):
+                return True
+        else:
+            new, ks = args
+            nodes = set(mesh.quads[ks[0]]) | set(mesh.quads[ks[1]])
+            if _try(mesh, list(ks), nodes, _do_rotation(mesh, new, ks), floor_keep):
+                return True
+    return False
+
+
+def clean_up_elements(
+    points: np.ndarray, elems: Sequence[Sequence[int]], fixed: np.ndarray, ideal: np.ndarray
+) -> tuple[np.ndarray, list[list[int]], np.ndarray]:
+    """The clean-up on a mesh of quads and triangles (the triangles are kept as they are and
+    only bound the operations): ``(points, elements, alive)`` where ``alive`` marks the nodes
+    still used; removed nodes keep their rows, so ids do not change."""
+    mesh = _Mesh(np.asarray(points, dtype=float), elems, np.asarray(fixed, dtype=bool), np.asarray(ideal))
+    for _ in range(PASSES):
+        todo = [v for v in range(len(mesh.P)) if mesh.alive[v] and mesh.of[v] and mesh.val(v) != mesh.ideal[v]]
+        changed = False
+        for v in todo:
+            changed |= _improve_at(mesh, v, KEEP_ABOVE)
+        if not changed:
+            break
+    return mesh.P, [q for q in mesh.quads if q is not None], mesh.alive
+
+
+def clean_up(
+    points: np.ndarray, quads: np.ndarray, n_fixed: int, loops: Sequence[np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The quad mesh with fewer irregular nodes (see the module docstring).
+
+    Args:
+        points: ``(n, 2)`` node coordinates; the first ``n_fixed`` are the boundary nodes.
+        quads: ``(m, 4)`` counter-clockwise quads.
+        n_fixed: number of boundary nodes (kept, in place and in order).
+        loops: the boundary loops as index arrays into the first ``n_fixed`` points (for the
+            boundary nodes' ideal valence).
+
+    Returns:
+        ``(points, quads)``: the first ``n_fixed`` rows unchanged, the removed nodes dropped.
+    """
+    P = np.asarray(points, dtype=float)
+    Q = np.asarray(quads, dtype=np.int64)
+    if len(Q) == 0:
+        return P.copy(), Q.copy()
+    fixed = np.zeros(len(P), dtype=bool)
+    fixed[:n_fixed] = True
+    P2, elems, alive = clean_up_elements(P, Q, fixed, ideal_valence(P, loops, len(P)))
+    alive[:n_fixed] = True
+    new_id = np.cumsum(alive) - 1
+    return P2[alive], new_id[np.array(elems, dtype=np.int64)]
