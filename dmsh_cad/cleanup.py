@@ -247,11 +247,16 @@ def _collapses(mesh: _Mesh, k: int):
 
 
 def _do_rotation(mesh: _Mesh, new, ks):
+    """Replace the elements ``ks`` by the elements ``new`` (at most as many; the slots left
+    over are emptied)."""
+
     def apply():
-        for k, q in zip(ks, new):
+        for k in ks:
             for v in mesh.quads[k]:
                 mesh.of[v].discard(k)
-            mesh.quads[k] = q
+            mesh.quads[k] = None
+        for k, q in zip(ks, new):
+            mesh.quads[k] = list(q)
             for v in q:
                 mesh.of[v].add(k)
 
@@ -339,6 +344,154 @@ def _improve_at(mesh: _Mesh, v: int, floor_keep: float) -> bool:
     return False
 
 
+def quadrangulations(n: int) -> list[list[tuple[int, int, int, int]]]:
+    """Every division of a convex ``n``-gon (``n`` even, vertices ``0..n-1``) into quads by
+    diagonals, as lists of counter-clockwise vertex quadruples (3 for a hexagon, 12 for an
+    octagon, 55 for a decagon)."""
+    return [list(q) for q in _quadrangulate(tuple(range(n)))]
+
+
+def _quadrangulate(V: tuple[int, ...]) -> list[tuple]:
+    if len(V) == 2:
+        return [()]
+    if len(V) == 4:
+        return [((V[0], V[1], V[2], V[3]),)]
+    out = []
+    n = len(V)
+    # the quad on edge V0-V1 is (V0, V1, Vi, Vj); the pieces between must have even counts
+    for i in range(2, n - 1):
+        for j in range(i + 1, n):
+            a, b, c = V[1 : i + 1], V[i : j + 1], V[j:] + V[:1]
+            if len(a) % 2 or len(b) % 2 or len(c) % 2:
+                continue
+            for qa in _QCACHE(a):
+                for qb in _QCACHE(b):
+                    for qc in _QCACHE(c):
+                        out.append(((V[0], V[1], V[i], V[j]),) + qa + qb + qc)
+    return out
+
+
+_QMEMO: dict[tuple, list] = {}
+
+
+def _QCACHE(V: tuple) -> list:
+    # memoised by the vertex count: relabel a cached division of range(len(V))
+    n = len(V)
+    if n not in _QMEMO:
+        _QMEMO[n] = _quadrangulate(tuple(range(n))) if n > 4 else (
+            [()] if n == 2 else [((0, 1, 2, 3),)]
+        )
+    return [tuple(tuple(V[i] for i in q) for q in div) for div in _QMEMO[n]]
+
+
+#: most quads a triangle-to-triangle strip passes through (its union has 2k + 4 sides)
+STRIP_QUADS = 3
+
+
+def _strips(mesh: _Mesh, t: int, depth: int) -> list[list[int]]:
+    """Dual paths of elements from triangle ``t`` through at most ``depth`` quads to another
+    triangle, shortest first (each element entered once)."""
+    parent = {t: -1}
+    frontier, found = [t], []
+    for _ in range(depth + 1):
+        nxt = []
+        for k in frontier:
+            q = mesh.quads[k]
+            for i in range(len(q)):
+                for k2 in mesh.edge_quads(q[i], q[(i + 1) % len(q)]):
+                    if k2 == k or k2 in parent:
+                        continue
+                    parent[k2] = k
+                    if len(mesh.quads[k2]) == 3:
+                        path = [k2]
+                        while parent[path[-1]] >= 0:
+                            path.append(parent[path[-1]])
+                        found.append(path[::-1])
+                    else:
+                        nxt.append(k2)
+        frontier = nxt
+        if not frontier:
+            break
+    return found
+
+
+def _union_polygon(mesh: _Mesh, path: list[int]) -> list[int] | None:
+    """Counter-clockwise boundary of the union of the elements of ``path`` (each sharing an
+    edge with the next), or None where it is not a simple polygon."""
+    poly = list(mesh.quads[path[0]])
+    for k in path[1:]:
+        q = mesh.quads[k]
+        m = len(poly)
+        for i in range(m):
+            a, b = poly[i], poly[(i + 1) % m]
+            if b in q and a in q and q[(q.index(b) + 1) % len(q)] == a:
+                r = mesh.quad_from(k, a)  # a, ..., b counter-clockwise around the element
+                poly = poly[: i + 1] + r[1:-1] + poly[i + 1 :]
+                break
+        else:
+            return None
+    return poly if len(set(poly)) == len(poly) else None
+
+
+def _strip_options(mesh: _Mesh, path: list[int]):
+    """The re-quadrangulations of a strip's union: (cost, new quads) where legal."""
+    poly = _union_polygon(mesh, path)
+    if poly is None or len(poly) % 2:
+        return []
+    old = {}
+    for k1, k2 in zip(path, path[1:]):
+        shared = set(mesh.quads[k1]) & set(mesh.quads[k2])
+        for v in shared:
+            old[v] = old.get(v, 0) + 1
+    outside = {v: mesh.nbrs(v) for v in poly}
+    n = len(poly)
+    out = []
+    for div in quadrangulations(n):
+        new_deg: dict[int, int] = {}
+        ok = True
+        for quad in div:
+            for i in range(4):
+                a, b = quad[i], quad[(i + 1) % 4]
+                if (b - a) % n in (1, n - 1):
+                    continue  # a side of the polygon
+                if a < b:
+                    va, vb = poly[a], poly[b]
+                    if vb in outside[va] and not _is_old_edge(mesh, path, va, vb):
+                        ok = False
+                    new_deg[va] = new_deg.get(va, 0) + 1
+                    new_deg[vb] = new_deg.get(vb, 0) + 1
+        if not ok:
+            continue
+        changes = {v: new_deg.get(v, 0) - old.get(v, 0) for v in poly}
+        if not mesh.legal(changes):
+            continue
+        d_irr, d_sq = mesh.cost(changes)
+        n_tri = sum(len(mesh.quads[k]) == 3 for k in path)
+        out.append(((d_irr - n_tri, d_sq - n_tri), [[poly[i] for i in quad] for quad in div]))
+    return out
+
+
+def _is_old_edge(mesh: _Mesh, path: list[int], a: int, b: int) -> bool:
+    """Whether ``a-b`` is an edge shared by two elements of ``path`` (it may be reused)."""
+    ks = [k for k in mesh.edge_quads(a, b)]
+    return len(ks) == 2 and all(k in path for k in ks)
+
+
+def _merge_triangles(mesh: _Mesh, t: int, floor_keep: float) -> bool:
+    """Remove triangle ``t`` and another one by re-quadrangulating a strip between them."""
+    cands = []
+    for path in _strips(mesh, t, STRIP_QUADS):
+        for cost, new in _strip_options(mesh, path):
+            if cost < (0, 0):
+                cands.append((cost, len(path), new, path))
+    cands.sort(key=lambda c: (c[0], c[1]))
+    for _, _, new, path in cands[:8]:
+        nodes = set().union(*(set(mesh.quads[k]) for k in path))
+        if _try(mesh, list(path), nodes, _do_rotation(mesh, new, path), floor_keep):
+            return True
+    return False
+
+
 def clean_up_elements(
     points: np.ndarray, elems: Sequence[Sequence[int]], fixed: np.ndarray, ideal: np.ndarray
 ) -> tuple[np.ndarray, list[list[int]], np.ndarray]:
@@ -351,6 +504,9 @@ def clean_up_elements(
         changed = False
         for v in todo:
             changed |= _improve_at(mesh, v, KEEP_ABOVE)
+        for t in range(len(mesh.quads)):
+            if mesh.quads[t] is not None and len(mesh.quads[t]) == 3:
+                changed |= _merge_triangles(mesh, t, KEEP_ABOVE)
         if not changed:
             break
     return mesh.P, [q for q in mesh.quads if q is not None], mesh.alive

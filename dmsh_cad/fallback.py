@@ -320,7 +320,7 @@ def _augment(mate: np.ndarray, nbrs: list[list[int]], depth: int) -> None:
             prev = parent[u]
             mate[t], mate[u] = u, t
             t = prev
-        
+
 
 
 # ------------------------------------------------------------------------------------------
@@ -635,7 +635,7 @@ def mesh_region(
         return direct
     cap = _corner_cap(points, loops)
     good_enough, repair_below = min(0.2, 0.8 * cap), min(REPAIR_BELOW, 0.9 * cap)
-    best, best_q, errors, nested_q = None, -np.inf, [], -np.inf
+    best, best_q, errors, nested_q, flat_q = None, -np.inf, [], -np.inf, -np.inf
     first = "clean" if CLEAN_COARSE else "greedy"
     variants = [(False, first, 0)]
     if cascade:
@@ -648,6 +648,10 @@ def mesh_region(
     for ring_all, recombine, level in variants:
         if ring_all and best_q > 0.05:
             break  # the rings help boundaries too coarse for their shape, not merely uneven ones
+        if recombine == "greedy" and not level and first == "clean" and flat_q >= repair_below:
+            continue  # the cleaned coarse mesh is good: no need of the uncleaned one
+        if recombine != "greedy" and not level and flat_q >= good_enough:
+            break
         try:
             P, Q = _attempt(points, loops, ring_all, recombine, smooth_iterations, level)
         except MeshingError as exc:
@@ -658,14 +662,14 @@ def mesh_region(
             P, Q, q = _repaired(points, P, Q, q, repair_below, smooth_iterations)
         if level:
             nested_q = q
-        elif best is not None and nested_q >= NEST_KEEP * q:
+        else:
+            flat_q = max(flat_q, q)
+        if not level and best is not None and nested_q >= NEST_KEEP * q:
             break  # the flat mesh is not enough better to give up the nested one's structure
         if q > best_q:
             best, best_q = (P, Q), q
         if level and q >= NEST_ACCEPT:
             break  # nested and good: the flat mesh could only beat its minimum, at its structure's cost
-        if not level and q >= good_enough:
-            break
     if best is None or best_q <= 0:
         raise MeshingError(
             "no variant gave a valid mesh" + (f" ({errors[-1]})" if errors else " (inverted quads)")
