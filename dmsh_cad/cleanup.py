@@ -32,9 +32,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from agents.geometry.loops import interior_angles
-from agents.geometry.quality import scaled_jacobian
 
-__all__ = ["clean_up", "ideal_valence"]
+__all__ = ["clean_up", "clean_up_elements", "ideal_valence", "least_valence", "quadrangulations"]
 
 #: an operation may lower the local minimum scaled Jacobian to this (never under the old minimum)
 KEEP_ABOVE = 0.6
@@ -51,30 +50,56 @@ def ideal_valence(points: np.ndarray, loops: Sequence[np.ndarray], n: int) -> np
     return ideal
 
 
-def element_quality(P: np.ndarray, elems: Sequence[Sequence[int]]) -> np.ndarray:
-    """Per element: the scaled Jacobian of a quad; of a triangle the smallest sine of its
-    angles over that of an equilateral one (1 for equilateral, negative when inverted)."""
-    quads = [e for e in elems if len(e) == 4]
-    tris = [e for e in elems if len(e) == 3]
-    out = np.empty(len(elems))
-    is_quad = np.array([len(e) == 4 for e in elems], dtype=bool)
-    if quads:
-        out[is_quad] = scaled_jacobian(P, np.array(quads, dtype=np.int64))
-    if tris:
-        T = P[np.array(tris, dtype=np.int64)]
-        e1 = np.roll(T, -1, axis=1) - T
-        e2 = np.roll(T, 1, axis=1) - T
-        cross = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
-        norm = np.linalg.norm(e1, axis=-1) * np.linalg.norm(e2, axis=-1)
-        out[~is_quad] = (cross / np.maximum(norm, 1e-300)).min(axis=1) / (math.sqrt(3) / 2)
-    return out
+def least_valence(points: np.ndarray, loops: Sequence[np.ndarray], n: int) -> np.ndarray:
+    """``(n,)`` fewest edges a node may keep: 3 inside; on the loops one more than the
+    elements needed for no element corner to exceed :data:`MAX_CORNER` there."""
+    least = np.full(n, 3, dtype=np.int64)
+    for lp in loops:
+        ang = interior_angles(np.asarray(points)[lp])
+        least[lp] = 1 + np.maximum(1, np.ceil(ang / MAX_CORNER - 1e-9)).astype(np.int64)
+    return least
+
+
+#: widest element corner an operation may leave at a boundary node (sin 150 deg = 0.5)
+MAX_CORNER = math.radians(150.0)
+
+
+def element_quality(P: np.ndarray, elems: Sequence[Sequence[int]], toward: dict | None = None) -> np.ndarray:
+    """Per element the smallest corner sine (the cross product of its two edges over their
+    lengths): a quad's scaled Jacobian; a triangle's over that of an equilateral one (1 for
+    equilateral). Negative when inverted.
+
+    ``toward`` maps an edge ``(v, u)`` of a coarse element along the boundary to the first
+    fine node ``w`` from ``v`` towards ``u``: the corner at ``v`` is then measured along
+    ``v -> w``, as the refined element will have it."""
+    a, nxt, prv, scale, owner = [], [], [], [], []
+    for k, e in enumerate(elems):
+        m = len(e)
+        for i in range(m):
+            v, u, w = e[i], e[(i + 1) % m], e[i - 1]
+            if toward:
+                u, w = toward.get((v, u), u), toward.get((v, w), w)
+            a.append(v)
+            nxt.append(u)
+            prv.append(w)
+            owner.append(k)
+        scale.append(1.0 if m == 4 else math.sqrt(3) / 2)
+    if not a:
+        return np.empty(0)
+    a, nxt, prv = np.array(a), np.array(nxt), np.array(prv)
+    e1, e2 = P[nxt] - P[a], P[prv] - P[a]
+    cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    sine = cross / np.maximum(np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1), 1e-300)
+    out = np.full(len(elems), np.inf)
+    np.minimum.at(out, np.array(owner), sine)
+    return out / np.array(scale)
 
 
 class _Mesh:
     """Mutable elements (quads, or triangles that no operation touches) with node -> element
     incidence; removed elements are ``None``."""
 
-    def __init__(self, P: np.ndarray, elems, fixed: np.ndarray, ideal: np.ndarray):
+    def __init__(self, P: np.ndarray, elems, fixed: np.ndarray, ideal: np.ndarray, least: np.ndarray | None = None, toward: dict | None = None):
         self.P = np.array(P, dtype=float)
         self.quads: list[list[int] | None] = [list(map(int, q)) for q in elems]
         self.of: list[set[int]] = [set() for _ in range(len(P))]
@@ -83,17 +108,28 @@ class _Mesh:
                 self.of[v].add(k)
         self.fixed = fixed
         self.ideal = ideal
+        self.least = np.where(fixed, 2, 3) if least is None else least
+        self.toward = toward
         self.alive = np.ones(len(P), dtype=bool)
+        self._nb: dict[int, frozenset[int]] = {}
 
     # -- topology ------------------------------------------------------------------------
-    def nbrs(self, v: int) -> set[int]:
-        out = set()
-        for k in self.of[v]:
-            q = self.quads[k]
-            i = q.index(v)
-            out.add(q[(i + 1) % len(q)])
-            out.add(q[i - 1])
-        return out
+    def nbrs(self, v: int) -> frozenset[int]:
+        got = self._nb.get(v)
+        if got is None:
+            out = set()
+            for k in self.of[v]:
+                q = self.quads[k]
+                i = q.index(v)
+                out.add(q[(i + 1) % len(q)])
+                out.add(q[i - 1])
+            got = self._nb[v] = frozenset(out)
+        return got
+
+    def forget(self, nodes) -> None:
+        """Drop the cached neighbours of ``nodes`` (their elements changed)."""
+        for v in nodes:
+            self._nb.pop(v, None)
 
     def val(self, v: int) -> int:
         return len(self.nbrs(v))
@@ -129,10 +165,8 @@ class _Mesh:
         return d_irr, d_sq
 
     def legal(self, changes: dict[int, int]) -> bool:
-        """No interior node under 3 edges, no boundary node under 2."""
-        return all(
-            self.val(v) + dv >= (2 if self.fixed[v] else 3) for v, dv in changes.items() if dv < 0
-        )
+        """No node under its least valence (3 inside, by the angle on the boundary)."""
+        return all(self.val(v) + dv >= self.least[v] for v, dv in changes.items() if dv < 0)
 
     # -- geometry guard ---------------------------------------------------------------------
     def local_quads(self, nodes) -> list[int]:
@@ -143,21 +177,31 @@ class _Mesh:
 
     def min_sj(self, ks) -> float:
         elems = [self.quads[k] for k in ks]
-        return float(element_quality(self.P, elems).min()) if elems else 1.0
+        return float(element_quality(self.P, elems, self.toward).min()) if elems else 1.0
 
-    def relax(self, movable: list[int], floor: float):
+    def acceptable(self, elems, ref: dict, floor: float) -> bool:
+        """Whether every element is at least the lower of :data:`KEEP_ABOVE` and its quality
+        before (``ref``, by node tuple) or, for a new element, ``floor``."""
+        q = element_quality(self.P, elems, self.toward)
+        need = np.array([min(ref.get(tuple(e), floor), KEEP_ABOVE) for e in elems])
+        return bool(np.all(q >= need - 1e-12))
+
+    def relax(self, movable: list[int], ref: dict, floor: float, around):
         """Positions of ``movable`` (free nodes) after a few Jacobi sweeps to the mean of their
-        neighbours, as ``(ids, positions)``; None where the local minimum (triangles included)
-        is then under ``floor``."""
-        ks = self.local_quads(movable)
+        neighbours, as ``(ids, positions)``; None where the elements at ``movable`` and
+        ``around`` are then not :meth:`acceptable`."""
+        ks = self.local_quads(set(movable) | set(around))
         elems = [self.quads[k] for k in ks]
         movable = np.asarray(movable, dtype=np.int64)
         nb = [np.fromiter(self.nbrs(int(v)), dtype=np.int64) for v in movable]
+        flat = np.concatenate(nb)
+        starts = np.cumsum([0] + [len(x) for x in nb[:-1]])
+        counts = np.array([len(x) for x in nb], dtype=float)[:, None]
         old = self.P[movable].copy()
         for _ in range(RELAX_SWEEPS):
-            self.P[movable] = np.array([self.P[n].mean(axis=0) for n in nb])
+            self.P[movable] = np.add.reduceat(self.P[flat], starts, axis=0) / counts
         new = self.P[movable].copy()
-        ok = element_quality(self.P, elems).min() >= floor
+        ok = self.acceptable(elems, ref, floor)
         self.P[movable] = old
         return (movable, new) if ok else None
 
@@ -193,16 +237,23 @@ def _try(mesh: _Mesh, ks_before: list[int], nodes: set[int], apply, floor_keep: 
     for v in nodes:
         ring |= mesh.nbrs(v)
     touched = nodes | ring
-    undo = _Undo(mesh, mesh.local_quads(touched), touched)
+    around = mesh.local_quads(touched)
+    undo = _Undo(mesh, around, touched)
+    before = [mesh.quads[k] for k in around]
+    ref = dict(zip(map(tuple, before), element_quality(mesh.P, before, mesh.toward)))
     apply()
+    mesh.forget(touched)
     live = [v for v in touched if mesh.alive[v]]
     movable = [v for v in live if not mesh.fixed[v]]
+    floor = min(old_min, floor_keep)
     if movable:
-        relaxed = mesh.relax(movable, min(old_min, floor_keep))
+        relaxed = mesh.relax(movable, ref, floor, live)
     else:
-        relaxed = None if mesh.min_sj(mesh.local_quads(live)) < min(old_min, floor_keep) else ()
+        elems = [mesh.quads[k] for k in mesh.local_quads(live)]
+        relaxed = () if mesh.acceptable(elems, ref, floor) else None
     if relaxed is None:
         undo()
+        mesh.forget(touched)
         return False
     if relaxed:
         ids, pos = relaxed
@@ -493,12 +544,17 @@ def _merge_triangles(mesh: _Mesh, t: int, floor_keep: float) -> bool:
 
 
 def clean_up_elements(
-    points: np.ndarray, elems: Sequence[Sequence[int]], fixed: np.ndarray, ideal: np.ndarray
+    points: np.ndarray,
+    elems: Sequence[Sequence[int]],
+    fixed: np.ndarray,
+    ideal: np.ndarray,
+    least: np.ndarray | None = None,
+    toward: dict | None = None,
 ) -> tuple[np.ndarray, list[list[int]], np.ndarray]:
     """The clean-up on a mesh of quads and triangles (the triangles are kept as they are and
     only bound the operations): ``(points, elements, alive)`` where ``alive`` marks the nodes
     still used; removed nodes keep their rows, so ids do not change."""
-    mesh = _Mesh(np.asarray(points, dtype=float), elems, np.asarray(fixed, dtype=bool), np.asarray(ideal))
+    mesh = _Mesh(np.asarray(points, dtype=float), elems, np.asarray(fixed, dtype=bool), np.asarray(ideal), least, toward)
     for _ in range(PASSES):
         todo = [v for v in range(len(mesh.P)) if mesh.alive[v] and mesh.of[v] and mesh.val(v) != mesh.ideal[v]]
         changed = False
@@ -533,7 +589,9 @@ def clean_up(
         return P.copy(), Q.copy()
     fixed = np.zeros(len(P), dtype=bool)
     fixed[:n_fixed] = True
-    P2, elems, alive = clean_up_elements(P, Q, fixed, ideal_valence(P, loops, len(P)))
+    P2, elems, alive = clean_up_elements(
+        P, Q, fixed, ideal_valence(P, loops, len(P)), least_valence(P, loops, len(P))
+    )
     alive[:n_fixed] = True
     new_id = np.cumsum(alive) - 1
     return P2[alive], new_id[np.array(elems, dtype=np.int64)]

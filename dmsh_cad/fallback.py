@@ -35,7 +35,7 @@ from agents.geometry.loops import interior_angles
 from agents.geometry.quality import scaled_jacobian
 from agents.geometry.smoothing import smooth
 
-from .cleanup import clean_up_elements, ideal_valence
+from .cleanup import clean_up_elements, ideal_valence, least_valence
 from .errors import MeshingError
 from .repair import repair_patches
 
@@ -239,10 +239,21 @@ def _bad_chords(P: np.ndarray, work, segs_all) -> list[tuple[int, int, int]]:
 # ------------------------------------------------------------------------------------------
 # step 2: recombination of triangles into quads
 # ------------------------------------------------------------------------------------------
-def _recombine(P: np.ndarray, tris: np.ndarray, fixed_edges: set, min_quality: float):
+def _recombine(
+    P: np.ndarray,
+    tris: np.ndarray,
+    fixed_edges: set,
+    min_quality: float,
+    augment: bool = True,
+    least: np.ndarray | None = None,
+):
     """Merge adjacent triangle pairs into convex quads: greedily, the best quality first, then
-    along augmenting paths (:func:`_augment`) so that few triangles are left over (each left
-    over triangle becomes a 3-valent node once refined)."""
+    (``augment``) along augmenting paths (:func:`_augment`) so that few triangles are left over
+    (each left over triangle becomes a 3-valent node once refined). With ``least`` (the least
+    valence of each node, :func:`dmsh_cad.cleanup.least_valence`), a pair is not merged where
+    that leaves a node fewer elements than ``least - 1``: a refined element's corner at a
+    boundary node spans the fine angle there, wider than the coarse one."""
+    n_at = np.bincount(np.asarray(tris).ravel(), minlength=len(P))
     owner: dict[tuple[int, int], int] = {}
     for k, t in enumerate(tris):
         for i in range(3):
@@ -251,6 +262,8 @@ def _recombine(P: np.ndarray, tris: np.ndarray, fixed_edges: set, min_quality: f
     for (a, b), k in owner.items():
         if a > b or (a, b) in fixed_edges:
             continue
+        if least is not None and (n_at[a] < least[a] or n_at[b] < least[b]):
+            continue  # one element fewer at a or b would be too few
         k2 = owner.get((b, a))
         if k2 is None:
             continue
@@ -272,7 +285,7 @@ def _recombine(P: np.ndarray, tris: np.ndarray, fixed_edges: set, min_quality: f
         nbrs[k2].append(k)
         if mate[k] < 0 and mate[k2] < 0:
             mate[k], mate[k2] = k2, k
-    if AUGMENT_DEPTH:
+    if augment and AUGMENT_DEPTH:
         _augment(mate, nbrs, AUGMENT_DEPTH)
     quads = [list(pair_quad[(k, int(mate[k]))]) for k in range(len(tris)) if k < mate[k]]
     return quads, [list(t) for k, t in enumerate(tris) if mate[k] < 0]
@@ -681,8 +694,23 @@ def _repaired(points, P, Q, q: float, target: float, smooth_iterations: int):
     """``(P, Q, min)`` of the mesh with the patches around its quads under ``target``
     remeshed, where that raises its minimum; else the mesh as it was."""
 
-    def patch_mesher(p, lps):  # the plain variant only: the cascade's cost, for a small patch
-        return mesh_region(p, lps, smooth_iterations=smooth_iterations, cascade=False, repair=False)
+    def patch_mesher(p, lps):
+        # the plain variant, with and without the coarse clean-up (whose structure matters
+        # little on a small patch), the better minimum; not the rest of the cascade
+        lps = [np.asarray(lp, dtype=np.int64) for lp in lps]
+        if len(lps) == 1 and (direct := _single_loop(p, lps[0])) is not None:
+            return direct
+        best, best_q = None, -np.inf
+        for recombine in ("clean", "greedy") if CLEAN_COARSE else ("greedy",):
+            try:
+                PP, PQ = _attempt(p, lps, False, recombine, smooth_iterations)
+            except MeshingError:
+                continue
+            if (pq := float(scaled_jacobian(PP, PQ).min())) > best_q:
+                best, best_q = (PP, PQ), pq
+        if best is None:
+            raise MeshingError("no variant meshed the patch")
+        return best
 
     RP, RQ = repair_patches(P, Q, len(points), target, patch_mesher)
     rq = float(scaled_jacobian(RP, RQ).min())
@@ -716,7 +744,7 @@ def _append_interior(pts: list, coarse_ids, CP: np.ndarray) -> np.ndarray:
     return fid
 
 
-def _coarse_elements(pts: list, work, C, cl_idx, coarse_ids, fixed_edges: set, recombine: str | None, nested: int, smooth_iterations: int) -> list[list[int]]:
+def _coarse_elements(pts: list, work, C, cl_idx, coarse_ids, bnd_nodes: dict, recombine: str | None, nested: int, smooth_iterations: int) -> list[list[int]]:
     """The coarse mesh of the coarse region ``C`` / ``cl_idx`` (coarse vertex k is fine node
     ``coarse_ids[k]``) as elements in fine ids, its interior nodes appended to ``pts``: the
     triangulation (recombined into quads where ``recombine``), or with ``nested`` an all-quad
@@ -745,26 +773,35 @@ def _coarse_elements(pts: list, work, C, cl_idx, coarse_ids, fixed_edges: set, r
     tris_f = _append_interior(pts, coarse_ids, CP)[tris]
     if not recombine:
         return [list(t) for t in tris_f]
-    cq, ct = _recombine(np.array(pts), tris_f, fixed_edges, min_quality=0.55)
-    if recombine != "clean":
+    clean = recombine == "clean"
+    P0 = np.array(pts)
+    least = least_valence(P0, work, len(P0)) if clean else None
+    cq, ct = _recombine(P0, tris_f, set(bnd_nodes), min_quality=0.55, augment=clean, least=least)
+    if not clean:
         return cq + ct
-    return _cleaned(pts, cq + ct, n0, C, cl_idx, coarse_ids)
+    return _cleaned(pts, cq + ct, n0, work, bnd_nodes)
 
 
 #: topological clean-up of the recombined coarse mesh (:mod:`dmsh_cad.cleanup`)
 CLEAN_COARSE = True
 
 
-def _cleaned(pts: list, elems: list[list[int]], n0: int, C, cl_idx, coarse_ids) -> list[list[int]]:
-    """The coarse elements after the topological clean-up (coarse vertices fixed, their ideal
-    valence by the coarse loop's angles), the coarse interior nodes it removed dropped from
-    the tail of ``pts`` (every node from ``n0`` on is a coarse interior node)."""
-    ideal = np.full(len(pts), 4, dtype=np.int64)
-    ids = np.asarray(coarse_ids)
-    ideal[ids] = ideal_valence(C, cl_idx, len(C))
+def _cleaned(pts: list, elems: list[list[int]], n0: int, work, bnd_nodes: dict) -> list[list[int]]:
+    """The coarse elements after the topological clean-up (coarse vertices fixed; their ideal
+    and least valence by the fine loops' angles ``work``, since a refined element's corner at
+    a coarse vertex spans the fine angle there), the coarse interior nodes it removed dropped
+    from the tail of ``pts`` (every node from ``n0`` on is a coarse interior node). An
+    element's corner at a coarse vertex is judged along the fine boundary edge there
+    (``bnd_nodes``: the fine nodes of each coarse boundary edge)."""
+    P0 = np.array(pts)
+    ideal = ideal_valence(P0, work, len(pts))
+    least = least_valence(P0, work, len(pts))
     fixed = np.zeros(len(pts), dtype=bool)
     fixed[:n0] = True
-    P, elems, alive = clean_up_elements(np.array(pts), elems, fixed, ideal)
+    toward = {}
+    for ids in bnd_nodes.values():
+        toward[(ids[0], ids[-1])], toward[(ids[-1], ids[0])] = ids[1], ids[-2]
+    P, elems, alive = clean_up_elements(P0, elems, fixed, ideal, least, toward)
     alive[:n0] = True
     new_id = np.cumsum(alive) - 1
     pts[n0:] = list(P[n0:][alive[n0:]])
@@ -814,7 +851,7 @@ def _attempt(points, loops, ring_all: bool, recombine: str | None, smooth_iterat
     cid = {f: k for k, f in enumerate(coarse_ids)}
     C = P[coarse_ids]
     cl_idx = [np.array([cid[f] for f in cl]) for cl in coarse_loops]
-    elems = _coarse_elements(pts, work, C, cl_idx, coarse_ids, set(bnd_nodes), recombine, nested, smooth_iterations)
+    elems = _coarse_elements(pts, work, C, cl_idx, coarse_ids, bnd_nodes, recombine, nested, smooth_iterations)
     P = np.array(pts)
     for e in elems:
         for i in range(len(e)):

@@ -137,11 +137,13 @@ def test_nested_coarse_level_is_more_structured(n_outer, n_hole):
     pts = np.vstack([outer, hole])
     loops = [np.arange(n_outer), np.arange(n_outer, n_outer + n_hole)]
     P0, Q0 = fallback.mesh_region(pts, loops, nest=0)
-    P1, Q1 = fallback._attempt(pts, loops, False, True, 12, 1)  # the nested variant itself
+    P1, Q1 = fallback._attempt(pts, loops, False, "greedy", 12, 1)  # the nested variant itself
     m = dmsh_cad.QuadMesh(np.column_stack([P1, np.zeros(len(P1))]), Q1)
     sj = check_mesh(m, outer, [hole])
     assert sj.min() > 0.3
-    assert irregular_share(Q1) < 0.1 < irregular_share(Q0)
+    # against the flat greedy variant (a recombined triangulation, no clean-up)
+    _, Qg = fallback._attempt(pts, loops, False, "greedy", 12, 0)
+    assert irregular_share(Q1) < 0.1 < irregular_share(Qg)
     # the cascade keeps it where its minimum is good or close enough to the plain variant's
     q0, q1 = scaled_jacobian(P0, Q0).min(), sj.min()
     keep = q1 >= fallback.NEST_ACCEPT or q1 >= fallback.NEST_KEEP * q0
