@@ -7,8 +7,11 @@ The method (a coarse mesh at twice the size, refined by templates):
    Loops of fewer than six nodes first get a ring of 1-to-3 transition quads so the ring's
    inner loop has three times as many nodes.
 2. The coarse region is triangulated (constrained Delaunay, refined to a size field grown from
-   the boundary spacing) and pairs of triangles are merged greedily into good quads. (Or, in
-   the optional *nested* variant, meshed all-quad by this same mesher one level down.)
+   the boundary spacing) and pairs of triangles are merged into good quads, greedily and then
+   along augmenting paths; the coarse mesh is then cleaned up topologically
+   (:mod:`dmsh_cad.cleanup`: every coarse node of valence other than 4 and every triangle left
+   becomes an irregular node once refined). (Or, in the optional *nested* variant, meshed
+   all-quad by this same mesher one level down.)
 3. Each coarse edge gets a segment count: 2, or 3 along dual paths that pair the odd boundary
    edges, so that every coarse element has an even fine node total. The paths are shortest
    paths in which a turn inside a quad costs extra, since a quad whose odd edges are adjacent
@@ -608,9 +611,12 @@ def mesh_region(
     """All-quad mesh of a planar region whose boundary node total is even.
 
     Tries a short cascade of variants and returns the first whose minimum scaled Jacobian
-    reaches 0.2, else the best valid one: the plain method; without recombination (all
-    triangles refined); with a 1-to-3 transition ring inside every loop (which triples a
-    boundary that is coarse for its shape); the ring without recombination.
+    reaches 0.2, else the best valid one: the plain method (its coarse mesh cleaned up, where
+    :data:`CLEAN_COARSE`); the plain method as it was without the clean-up (only where the
+    cleaned one's minimum stays under the repair threshold; the higher minimum is kept);
+    without recombination (all triangles refined); with a 1-to-3 transition ring inside every
+    loop (which triples a boundary that is coarse for its shape); the ring without
+    recombination.
 
     With ``nest`` > 0 a *nested* variant goes first where every loop has at least
     :data:`NEST_MIN_LOOP` nodes and the region :data:`NEST_MIN_TOTAL`: the coarse region is
@@ -786,6 +792,11 @@ def _coarse_elements(pts: list, work, C, cl_idx, coarse_ids, bnd_nodes: dict, re
 CLEAN_COARSE = True
 
 
+#: a coarse boundary edge whose fine nodes stray from its chord by more than this share of
+#: its length is *bent* (a corner of the boundary inside it)
+BENT_EDGE = 0.15
+
+
 def _cleaned(pts: list, elems: list[list[int]], n0: int, work, bnd_nodes: dict) -> list[list[int]]:
     """The coarse elements after the topological clean-up (coarse vertices fixed; their ideal
     and least valence by the fine loops' angles ``work``, since a refined element's corner at
@@ -798,10 +809,23 @@ def _cleaned(pts: list, elems: list[list[int]], n0: int, work, bnd_nodes: dict) 
     least = least_valence(P0, work, len(pts))
     fixed = np.zeros(len(pts), dtype=bool)
     fixed[:n0] = True
-    toward = {}
+    toward, bent = {}, set()
     for ids in bnd_nodes.values():
         toward[(ids[0], ids[-1])], toward[(ids[-1], ids[0])] = ids[1], ids[-2]
-    P, elems, alive = clean_up_elements(P0, elems, fixed, ideal, least, toward)
+        a, b = P0[ids[0]], P0[ids[-1]]
+        chord = b - a
+        off = np.abs(_cross(chord, P0[ids[1:-1]] - a)) / max(float(np.hypot(*chord)), 1e-300) ** 2
+        if off.max(initial=0.0) > BENT_EDGE:
+            bent.add((ids[0], ids[-1]))
+    # an element on a bent coarse boundary edge (a corner inside the edge) is left as it is,
+    # its nodes unmoved: its refined shape depends on the fine polyline, not on the chord
+    frozen = []
+    for k, e in enumerate(elems):
+        m = len(e)
+        if any((e[i], e[(i + 1) % m]) in bent or (e[(i + 1) % m], e[i]) in bent for i in range(m)):
+            frozen.append(k)
+            fixed[e] = True
+    P, elems, alive = clean_up_elements(P0, elems, fixed, ideal, least, toward, frozen)
     alive[:n0] = True
     new_id = np.cumsum(alive) - 1
     pts[n0:] = list(P[n0:][alive[n0:]])
