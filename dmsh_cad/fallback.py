@@ -685,7 +685,10 @@ def mesh_region(
             flat_q = max(flat_q, q)
         if not level and best is not None and nested_q >= NEST_KEEP * q:
             break  # the flat mesh is not enough better to give up the nested one's structure
-        if q > best_q:
+        # the uncleaned mesh must beat the cleaned one by a margin (its structure is worth it),
+        # unless the cleaned one is poor
+        margin = UNCLEAN_MARGIN if recombine == "greedy" and not level and best_q >= good_enough else 0.0
+        if q > best_q + margin:
             best, best_q = (P, Q), q
         if level and q >= NEST_ACCEPT:
             break  # nested and good: the flat mesh could only beat its minimum, at its structure's cost
@@ -790,6 +793,10 @@ def _coarse_elements(pts: list, work, C, cl_idx, coarse_ids, bnd_nodes: dict, re
 
 #: topological clean-up of the recombined coarse mesh (:mod:`dmsh_cad.cleanup`)
 CLEAN_COARSE = True
+#: the mesh without the clean-up replaces the cleaned one only where its minimum is higher by
+#: this much (or the cleaned one's minimum is under 0.2): the clean-up roughly thirds the
+#: irregular nodes, worth a few hundredths of the minimum
+UNCLEAN_MARGIN = 0.1
 
 
 #: a coarse boundary edge whose fine nodes stray from its chord by more than this share of
