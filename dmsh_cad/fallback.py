@@ -596,7 +596,7 @@ NEST_COARSE_MIN = 0.25
 
 #: the plain variant's quads under this scaled Jacobian are remeshed in patches (see
 #: :func:`mesh_region`'s ``repair``)
-REPAIR_BELOW = 0.4
+REPAIR_BELOW = 0.5
 
 
 def mesh_region(
@@ -654,6 +654,7 @@ def mesh_region(
         return direct
     cap = _corner_cap(points, loops)
     good_enough, repair_below = min(0.2, 0.8 * cap), min(REPAIR_BELOW, 0.9 * cap)
+    unclean_below = min(UNCLEAN_BELOW, 0.9 * cap)
     best, best_q, errors, nested_q, flat_q = None, -np.inf, [], -np.inf, -np.inf
     first = "clean" if CLEAN_COARSE else "greedy"
     variants = [(False, first, 0)]
@@ -667,7 +668,7 @@ def mesh_region(
     for ring_all, recombine, level in variants:
         if ring_all and best_q > 0.05:
             break  # the rings help boundaries too coarse for their shape, not merely uneven ones
-        if recombine == "greedy" and not level and first == "clean" and flat_q >= repair_below:
+        if recombine == "greedy" and not level and first == "clean" and flat_q >= unclean_below:
             continue  # the cleaned coarse mesh is good: no need of the uncleaned one
         if recombine != "greedy" and not level and flat_q >= good_enough:
             break
@@ -699,6 +700,10 @@ def mesh_region(
     return best
 
 
+#: node rings of the repair's patches, tried in turn while poor quads remain
+REPAIR_RINGS = (2, 4, 6)
+
+
 def _repaired(points, P, Q, q: float, target: float, smooth_iterations: int):
     """``(P, Q, min)`` of the mesh with the patches around its quads under ``target``
     remeshed, where that raises its minimum; else the mesh as it was."""
@@ -721,9 +726,14 @@ def _repaired(points, P, Q, q: float, target: float, smooth_iterations: int):
             raise MeshingError("no variant meshed the patch")
         return best
 
-    RP, RQ = repair_patches(P, Q, len(points), target, patch_mesher)
-    rq = float(scaled_jacobian(RP, RQ).min())
-    return (RP, RQ, rq) if rq > q else (P, Q, q)
+    for rings in REPAIR_RINGS:  # wider patches where the narrow ones left poor quads
+        RP, RQ = repair_patches(P, Q, len(points), target, patch_mesher, rings=rings)
+        rq = float(scaled_jacobian(RP, RQ).min())
+        if rq > q:
+            P, Q, q = RP, RQ, rq
+        if q >= target:
+            break
+    return P, Q, q
 
 
 def _corner_cap(points: np.ndarray, loops) -> float:
@@ -797,6 +807,8 @@ CLEAN_COARSE = True
 #: this much (or the cleaned one's minimum is under 0.2): the clean-up roughly thirds the
 #: irregular nodes, worth a few hundredths of the minimum
 UNCLEAN_MARGIN = 0.1
+#: ... and is only tried where the cleaned one's minimum (repaired) is under this
+UNCLEAN_BELOW = 0.4
 
 
 #: a coarse boundary edge whose fine nodes stray from its chord by more than this share of

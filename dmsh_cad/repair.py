@@ -89,7 +89,12 @@ def patch_loops(P: np.ndarray, quads: np.ndarray) -> list[np.ndarray] | None:
 
 
 def repair_patches(
-    P: np.ndarray, Q: np.ndarray, n_fixed: int, target: float, mesher: RegionMesher
+    P: np.ndarray,
+    Q: np.ndarray,
+    n_fixed: int,
+    target: float,
+    mesher: RegionMesher,
+    rings: int = PATCH_RINGS,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Remesh the patches around the quads under ``target`` (see the module).
 
@@ -99,6 +104,7 @@ def repair_patches(
         target: the scaled Jacobian under which a quad is poor.
         mesher: an all-quad region mesher ``(points, loops) -> (points, quads)`` keeping the
             given points first (a :class:`MeshingError` leaves the patch as it was).
+        rings: node rings of quads a patch takes around its poor quads.
 
     Returns:
         ``(P, Q)``: the mesh with every patch whose new minimum is higher replaced (nodes
@@ -111,7 +117,7 @@ def repair_patches(
     keep = np.ones(len(Q), dtype=bool)
     new_pts, new_quads = [], []
     nxt = len(P)
-    for comp in _components(Q, _grow(Q, bad, PATCH_RINGS)):
+    for comp in _components(Q, _grow(Q, bad, rings)):
         if len(comp) > PATCH_MAX_SHARE * len(Q):
             continue
         loops = patch_loops(P, Q[comp])
