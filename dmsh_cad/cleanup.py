@@ -1,27 +1,34 @@
-"""Topological clean-up of a planar all-quad mesh: fewer irregular nodes, boundary kept.
+"""Topological clean-up of a planar mesh of quads (and triangles): fewer irregular nodes.
 
 A node is *irregular* when its valence (number of mesh edges at it) differs from its ideal: 4
 inside the region; on the boundary ``1 + round(angle / 90 deg)`` (at least 2), so that a node
 on a straight boundary (3 edges in the region) is regular in the assembled mesh once the
-neighbouring region adds its own. Three local operations, each changing only the quads around
-one node, edge or quad:
+neighbouring region adds its own. A triangle counts as one irregular node too (the fallback
+refines it into three quads around a 3-valent centre). Four local operations:
 
 - **doublet removal**: an interior node with two edges is removed, its two quads merged;
 - **edge rotation**: the edge between two quads is turned to the other diagonal of their
   hexagon (two ways): its end nodes lose an edge, two nodes of the hexagon gain one;
 - **diagonal collapse**: a quad is collapsed along a diagonal, its two opposite nodes merged
   (valences ``v + w - 2``) and the two other nodes losing an edge: a quad with two opposite
-  3-valent nodes leaves one regular node.
+  3-valent nodes leaves one regular node;
+- **triangle strip**: two triangles joined by a strip of up to :data:`STRIP_QUADS` quads are
+  replaced by quads: the strip's union (a polygon of ``2k + 4`` sides) re-divided by
+  diagonals, the best of its :func:`quadrangulations`.
 
 An operation is taken when it lowers the number of irregular nodes (ties: the sum of squared
-valence deviations) and, after the nodes around it are moved to their best positions
-(:func:`agents.geometry.smoothing.optimize_nodes` on the local quads), the local minimum scaled
-Jacobian is at least the lower of its old value and :data:`KEEP_ABOVE` (never under the mesh's
-minimum before the clean-up). Boundary nodes never move, are never removed and keep their order;
-the result is conforming and all-quad by construction (every operation replaces a union of
-quads by quads with the same boundary). This is the classical clean-up of quad meshes
-(Canann, Muthukrishnan and Phillips, "Topological improvement procedures for quadrilateral
-finite element meshes", 1998), greedily and with a quality guard.
+valence deviations), leaves no node under its least valence (3 inside; on the boundary enough
+elements that none has a corner wider than :data:`MAX_CORNER`), and, after a few Jacobi sweeps
+of the free nodes around it, every element there is at least the lower of its quality before
+and :data:`KEEP_ABOVE` (a new element: the lower of the old elements' minimum and
+:data:`KEEP_ABOVE`). Boundary nodes never move, are never removed and keep their order; the
+result is conforming by construction (every operation replaces a union of elements by elements
+with the same boundary). This is the classical clean-up of quad meshes (Canann, Muthukrishnan
+and Phillips, "Topological improvement procedures for quadrilateral finite element meshes",
+1998), greedily and with a quality guard. The fallback applies it to its coarse mesh
+(:func:`clean_up_elements`), where each irregular coarse node is one irregular node of the
+refined mesh; on an already refined mesh (:func:`clean_up`) the irregular nodes stand apart,
+and single operations rarely lower their count.
 """
 
 from __future__ import annotations

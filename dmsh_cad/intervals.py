@@ -534,19 +534,51 @@ def _parity_paths(
         ``(C,)`` int64, the change of each count (summed over the paths through it).
     """
     P, C = M.shape
+    ports = _ports(problem, par, M, free, counts)
+    if ports is None:
+        return np.zeros(C, dtype=np.int64)
+    u, v, wt = _port_edges(ports, odd, P)
+    return _joined_changes(ports, u, v, wt, odd, P, C)
+
+
+@dataclass(frozen=True)
+class _Ports:
+    """The ports of :func:`_parity_paths`: port ``i`` is curve ``pc[i]`` in parity block
+    ``pb[i]`` (sorted by block, then curve); ``coef``/``vv``: the port's coefficient in, and
+    the imbalance now of, each balance group of its block (``(S, Gmax)``); ``single``: the
+    damage a change of the port's curve by +1 / -1 does to its block's groups (``(S, 2)``);
+    ``change``: what a change of each curve costs outside its port blocks (``(C, 2)``)."""
+
+    pb: np.ndarray
+    pc: np.ndarray
+    coef: np.ndarray
+    vv: np.ndarray
+    single: np.ndarray
+    change: np.ndarray
+    big: float
+
+
+_SIGN = np.array([1.0, -1.0])
+
+
+def _damage(big: float, vals: np.ndarray, change: np.ndarray) -> np.ndarray:
+    """The imbalance penalty a change of the groups' values makes (summed over the last axis)."""
+    return big * (np.abs(vals + change) - np.abs(vals)).sum(axis=-1)
+
+
+def _ports(problem: IntervalProblem, par, M, free, counts) -> _Ports | None:
+    """The ports of the free curves in at most two parity blocks (None where there are none)."""
+    P, C = M.shape
     big = _penalty(problem)
     dev = _step_costs(problem, counts)
-    sign = np.array([1.0, -1.0])
     deg = np.diff(M.tocsc().indptr)
     coo = M.tocoo()
     keep = free[coo.col] & (deg[coo.col] <= 2)
     pb, pc = coo.row[keep], coo.col[keep]
     order = np.lexsort((pc, pb))
     pb, pc = pb[order], pc[order]
-    S = len(pb)
-    if not S:
-        return np.zeros(C, dtype=np.int64)
-    BN, OUT, N = 4 * S, 4 * S + P, 4 * S + P + 1
+    if not len(pb):
+        return None
     # the balance groups of each parity block, as columns of a (P, Gmax) table
     D = _balance_matrix(problem)
     imb = D @ counts.astype(np.float64)
@@ -567,18 +599,20 @@ def _parity_paths(
     if has.any():
         coef[has] = np.asarray(D[gg[has], np.broadcast_to(pc[:, None], gg.shape)[has]]).ravel()
         vv[has] = imb[gg[has]]
-
-    def damage(vals, change):
-        return big * (np.abs(vals + change) - np.abs(vals)).sum(axis=-1)
-
-    single = np.stack([damage(vv, s * coef) for s in sign], axis=1)  # (S, 2)
+    single = np.stack([_damage(big, vv, s * coef) for s in _SIGN], axis=1)  # (S, 2)
     # what a change costs outside its port blocks: all its groups less those of its ports
     at_ports = np.zeros((C, 2))
     np.add.at(at_ports, pc, single)
-    change = dev.T - at_ports  # (C, 2)
+    return _Ports(pb, pc, coef, vv, single, dev.T - at_ports, big)
 
-    # node 4 p + 2 s + role: port p with sign s, role 0 ("arrived in its block by this change")
-    # or 1 ("leaving its block by this change"); then a node per parity block, then OUT
+
+def _port_edges(ports: _Ports, odd: np.ndarray, P: int):
+    """The edges ``(u, v, weight)`` of the port graph: node ``4 p + 2 s + role`` is port p with
+    sign s, role 0 ("arrived in its block by this change") or 1 ("leaving its block by this
+    change"); then a node per parity block, then OUT (the absorber)."""
+    pb, pc, single, change = ports.pb, ports.pc, ports.single, ports.change
+    S = len(pb)
+    BN, OUT = 4 * S, 4 * S + P
     us, vs, ws = [], [], []
     by_curve = np.argsort(pc, kind="stable")
     cc = pc[by_curve]
@@ -586,8 +620,7 @@ def _parity_paths(
     one = start & np.r_[start[1:], True]
     two = start & ~np.r_[start[1:], True]
     p1, p2, p0 = by_curve[two], by_curve[np.flatnonzero(two) + 1], by_curve[one]
-    is_end = odd[pb]
-    ends = np.flatnonzero(is_end)
+    ends = np.flatnonzero(odd[pb])
     for k in range(2):
         fc2, fc1 = change[cc[two], k], change[cc[one], k]
         us += [4 * p1 + 2 * k + 1, 4 * p2 + 2 * k + 1, 4 * p0 + 2 * k + 1, np.full(len(p0), OUT)]
@@ -605,13 +638,21 @@ def _parity_paths(
         pa, pq = (base + a).ravel(), (base + b).ravel()
         for s in range(2):
             for t in range(2):
-                wpair = damage(vv[pa], sign[s] * coef[pa] + sign[t] * coef[pq])
+                wpair = _damage(ports.big, ports.vv[pa], _SIGN[s] * ports.coef[pa] + _SIGN[t] * ports.coef[pq])
                 us += [4 * pa + 2 * s, 4 * pq + 2 * t]
                 vs += [4 * pq + 2 * t + 1, 4 * pa + 2 * s + 1]
                 ws += [wpair, wpair]
     u, v, wt = np.concatenate(us), np.concatenate(vs), np.concatenate(ws)
     ok = np.isfinite(wt)
-    u, v, wt = u[ok], v[ok], np.maximum(wt[ok], 0.0) + 1e-9
+    return u[ok], v[ok], np.maximum(wt[ok], 0.0) + 1e-9
+
+
+def _joined_changes(ports: _Ports, u, v, wt, odd: np.ndarray, P: int, C: int) -> np.ndarray:
+    """Pair the odd blocks (and the absorber) along the port graph (Mehlhorn's metric closure,
+    then :func:`_tree_join`); the change of each count along the chosen paths."""
+    pc = ports.pc
+    S = len(pc)
+    BN, OUT, N = 4 * S, 4 * S + P, 4 * S + P + 1
     terms = np.r_[BN + np.flatnonzero(odd), OUT]
     graph = sp.coo_matrix((wt, (u, v)), shape=(N, N)).tocsr()
     dist, pred, src = dijkstra(graph, indices=terms, min_only=True, return_predecessors=True)
