@@ -212,9 +212,6 @@ def split_at_poles(model: BRepModel, face: int, loops, size: float):
     if not degen or len(degen) > 2:
         return None
     loops = [(uv.copy(), list(ks)) for uv, ks in loops]
-    new_nodes: list[np.ndarray] = []
-    caps = []
-    other_v = []
     infos = []
     for d in degen:
         info = _pole_line(model, face, loops, d)
@@ -224,6 +221,20 @@ def split_at_poles(model: BRepModel, face: int, loops, size: float):
     axis = infos[0][0]
     if any(i[0] != axis for i in infos):
         return None
+    other_v = _other_v(edges, loops, axis, infos)
+    if other_v is None:
+        return None
+    new_nodes: list[np.ndarray] = []
+    caps = []
+    for d, info in zip(degen, infos):
+        if not _cut_pole(model, face, loops, d, info, other_v, new_nodes, caps):
+            return None
+    return caps, loops, np.array(new_nodes).reshape(-1, 2)
+
+
+def _other_v(edges, loops, axis: int, infos) -> np.ndarray | None:
+    """The v of every node not on a seam or a pole (None where the cut has no room)."""
+    other_v = []
     for uv, ks in loops:
         for p, (ei, _) in zip(uv, ks):
             if ei != "v" and not (edges[ei].seam or edges[ei].degenerate):
@@ -233,78 +244,98 @@ def split_at_poles(model: BRepModel, face: int, loops, size: float):
             return None
         # a closed face (seams and two poles only): the caps stay clear of the middle
         other_v = [0.5 * (infos[0][3] + infos[1][3])]
-    other_v = np.array(other_v)
-    for d, (axis, lo, period, v_pole, v_far) in zip(degen, infos):
-        # the loop holding the pole, rolled so that the pole sits in its middle
-        li = next(k for k, (_, ks) in enumerate(loops) if any(ei == d for ei, _ in ks))
-        uv, ks = loops[li]
-        i_d = next(i for i, (ei, _) in enumerate(ks) if ei == d)
-        shift = len(ks) // 2 - i_d
-        uv, ks = np.roll(uv, shift, axis=0), ks[-shift:] + ks[:-shift] if shift else ks
-        i_d = len(ks) // 2
-        sgn = 1.0 if v_far > v_pole else -1.0
-        def dist(vv, sgn=sgn, v_pole=v_pole):
-            return sgn * (vv - v_pole)  # distance from the pole in v
+    return np.array(other_v)
 
-        nearest = float(dist(other_v).min())
-        if nearest <= 0:
-            return None
-        # the seam nodes on each side of the pole, walking away from it
-        fwd, back = _seam_run(edges, ks, i_d, 1), _seam_run(edges, ks, i_d, -1)
-        # cut through a seam node present on both sides, 0.6 of the way to the nearest other node
-        # or closer, where the cap's polar frame is still good
-        va = {round(float(dist(uv[i][1 - axis])), 9): i for i in fwd}
-        vb = {round(float(dist(uv[i][1 - axis])), 9): i for i in back}
-        both = sorted(x for x in va if x in vb and 0 < x <= 0.6 * nearest)
-        if not both and fwd and back:
-            # no seam node close enough to the pole: a new one on the seam (both sides; the
-            # seam is this face's alone, and a node on it adds two to the total: parity holds)
-            x = 0.6 * nearest
-            ja = next((j for j, i in enumerate(fwd) if dist(uv[i][1 - axis]) > x), None)
-            jb = next((j for j, i in enumerate(back) if dist(uv[i][1 - axis]) > x), None)
-            if ja is None or jb is None or ja == 0:
-                return None
-            key = ("v", len(new_nodes))
-            p_a = uv[fwd[ja - 1]].copy()
-            p_a[1 - axis] = v_pole + sgn * x
-            p_b = uv[back[max(jb - 1, 0)]].copy()
-            p_b[1 - axis] = v_pole + sgn * x
-            new_nodes.append(p_a.copy())
-            # insert after fwd[ja-1] (side A runs away from the pole) and before back[jb-1]
-            # (side B runs toward it in loop order; before the pole line where jb is 0)
-            at_a, at_b = fwd[ja - 1] + 1, (back[jb - 1] if jb > 0 else i_d)
-            uv = np.concatenate([uv[:at_b], p_b[None], uv[at_b:at_a], p_a[None], uv[at_a:]])
-            ks = ks[:at_b] + [key] + ks[at_b:at_a] + [key] + ks[at_a:]
-            i_d += 1
-            va = {round(float(dist(uv[i][1 - axis])), 9): i for i in range(i_d + 1, len(ks)) if ks[i] == key}
-            vb = {round(float(dist(uv[i][1 - axis])), 9): i for i in range(0, i_d) if ks[i] == key}
-            both = sorted(x for x in va if x in vb)
-        if not both:
-            return None
-        # the cap is one ring: cut at the seam node nearest the pole
-        x = both[0]
-        v_cut = v_pole + sgn * x
-        ia, ib = va[x], vb[x]
-        u_a, u_b = uv[ia][axis], uv[ib][axis]
-        ring3 = ob.uv_to_xyz(model, face, _iso(axis, np.linspace(lo, lo + period, 33), v_cut))
-        C = float(np.linalg.norm(np.diff(ring3, axis=0), axis=1).sum())
-        rho = float(np.linalg.norm(ob.uv_to_xyz(model, face, uv[[ia]])[0] - ob.uv_to_xyz(model, face, uv[[i_d + 1]])[0]))
-        if not (rho > 0 and C > 0):
-            return None
-        # q quads around the pole, each over two cut segments: 2 pi s / q near 90 degrees
-        q = int(np.clip(round(4 * C / (2 * np.pi * rho)), 2, 4))
-        k = 2 * q
-        base = len(new_nodes)
-        us = u_b + (u_a - u_b) * np.arange(1, k) / k  # from side B to side A (the pole line's way)
-        cut_uv = _iso(axis, us, v_cut)
-        new_nodes.extend(cut_uv)
-        cut_keys = [("v", base + j) for j in range(k - 1)]
-        caps.append((ks[i_d + 1], [ks[ia]] + cut_keys, np.concatenate([uv[[ia]], cut_uv])))
-        # the band keeps the rest, with the cut where the pole was
-        uv = np.concatenate([uv[: ib + 1], cut_uv, uv[ia:]])
-        ks = ks[: ib + 1] + cut_keys + ks[ia:]
-        loops[li] = (uv, ks)
-    return caps, loops, np.array(new_nodes).reshape(-1, 2)
+
+def _cut_pole(model: BRepModel, face: int, loops: list, d: int, info, other_v, new_nodes: list, caps: list) -> bool:
+    """Cut the cap of pole edge ``d`` off its loop in ``loops`` (in place), appending the cut's
+    new nodes and the cap; False where it cannot be cut."""
+    edges = model.edges
+    axis, lo, period, v_pole, v_far = info
+    # the loop holding the pole, rolled so that the pole sits in its middle
+    li = next(k for k, (_, ks) in enumerate(loops) if any(ei == d for ei, _ in ks))
+    uv, ks = loops[li]
+    i_d = next(i for i, (ei, _) in enumerate(ks) if ei == d)
+    shift = len(ks) // 2 - i_d
+    uv, ks = np.roll(uv, shift, axis=0), ks[-shift:] + ks[:-shift] if shift else ks
+    i_d = len(ks) // 2
+    sgn = 1.0 if v_far > v_pole else -1.0
+
+    def dist(vv):
+        return sgn * (vv - v_pole)  # distance from the pole in v
+
+    nearest = float(dist(other_v).min())
+    if nearest <= 0:
+        return False
+    # the seam nodes on each side of the pole, walking away from it
+    fwd, back = _seam_run(edges, ks, i_d, 1), _seam_run(edges, ks, i_d, -1)
+    # cut through a seam node present on both sides, 0.6 of the way to the nearest other node
+    # or closer, where the cap's polar frame is still good
+    va = {round(float(dist(uv[i][1 - axis])), 9): i for i in fwd}
+    vb = {round(float(dist(uv[i][1 - axis])), 9): i for i in back}
+    both = sorted(x for x in va if x in vb and 0 < x <= 0.6 * nearest)
+    if not both and fwd and back:
+        got = _new_seam_node(uv, ks, fwd, back, i_d, 0.6 * nearest, dist, v_pole, sgn, axis, new_nodes)
+        if got is None:
+            return False
+        uv, ks, i_d, va, vb, both = got
+    if not both:
+        return False
+    # the cap is one ring: cut at the seam node nearest the pole
+    x = both[0]
+    v_cut = v_pole + sgn * x
+    ia, ib = va[x], vb[x]
+    cut = _cap_cut(model, face, uv, ia, ib, i_d, axis, lo, period, v_cut)
+    if cut is None:
+        return False
+    base = len(new_nodes)
+    new_nodes.extend(cut)
+    cut_keys = [("v", base + j) for j in range(len(cut))]
+    caps.append((ks[i_d + 1], [ks[ia]] + cut_keys, np.concatenate([uv[[ia]], cut])))
+    # the band keeps the rest, with the cut where the pole was
+    loops[li] = (np.concatenate([uv[: ib + 1], cut, uv[ia:]]), ks[: ib + 1] + cut_keys + ks[ia:])
+    return True
+
+
+def _new_seam_node(uv, ks, fwd, back, i_d, x, dist, v_pole, sgn, axis, new_nodes):
+    """No seam node close enough to the pole: a new one on the seam at distance ``x`` (both
+    sides; the seam is this face's alone, and a node on it adds two to the total: parity
+    holds). Returns ``(uv, ks, i_d, va, vb, both)`` of the loop with it, or None."""
+    ja = next((j for j, i in enumerate(fwd) if dist(uv[i][1 - axis]) > x), None)
+    jb = next((j for j, i in enumerate(back) if dist(uv[i][1 - axis]) > x), None)
+    if ja is None or jb is None or ja == 0:
+        return None
+    key = ("v", len(new_nodes))
+    p_a = uv[fwd[ja - 1]].copy()
+    p_a[1 - axis] = v_pole + sgn * x
+    p_b = uv[back[max(jb - 1, 0)]].copy()
+    p_b[1 - axis] = v_pole + sgn * x
+    new_nodes.append(p_a.copy())
+    # insert after fwd[ja-1] (side A runs away from the pole) and before back[jb-1]
+    # (side B runs toward it in loop order; before the pole line where jb is 0)
+    at_a, at_b = fwd[ja - 1] + 1, (back[jb - 1] if jb > 0 else i_d)
+    uv = np.concatenate([uv[:at_b], p_b[None], uv[at_b:at_a], p_a[None], uv[at_a:]])
+    ks = ks[:at_b] + [key] + ks[at_b:at_a] + [key] + ks[at_a:]
+    i_d += 1
+    va = {round(float(dist(uv[i][1 - axis])), 9): i for i in range(i_d + 1, len(ks)) if ks[i] == key}
+    vb = {round(float(dist(uv[i][1 - axis])), 9): i for i in range(0, i_d) if ks[i] == key}
+    return uv, ks, i_d, va, vb, sorted(x for x in va if x in vb)
+
+
+def _cap_cut(model, face, uv, ia, ib, i_d, axis, lo, period, v_cut):
+    """UV of the ``2 q - 1`` new nodes of the cut at ``v_cut`` from side B (node ``ib``) to
+    side A (``ia``): ``q`` quads around the pole, each over two cut segments, ``2 pi / q``
+    near 90 degrees (``q`` from 2 to 4). None where the ring is degenerate."""
+    u_a, u_b = uv[ia][axis], uv[ib][axis]
+    ring3 = ob.uv_to_xyz(model, face, _iso(axis, np.linspace(lo, lo + period, 33), v_cut))
+    C = float(np.linalg.norm(np.diff(ring3, axis=0), axis=1).sum())
+    rho = float(np.linalg.norm(ob.uv_to_xyz(model, face, uv[[ia]])[0] - ob.uv_to_xyz(model, face, uv[[i_d + 1]])[0]))
+    if not (rho > 0 and C > 0):
+        return None
+    q = int(np.clip(round(4 * C / (2 * np.pi * rho)), 2, 4))
+    k = 2 * q
+    us = u_b + (u_a - u_b) * np.arange(1, k) / k  # from side B to side A (the pole line's way)
+    return _iso(axis, us, v_cut)
 
 
 def _seam_run(edges, keys, start, step) -> list[int]:
