@@ -106,7 +106,7 @@ class _Mesh:
     """Mutable elements (quads, or triangles that no operation touches) with node -> element
     incidence; removed elements are ``None``."""
 
-    def __init__(self, P: np.ndarray, elems, fixed: np.ndarray, ideal: np.ndarray, least: np.ndarray | None = None, toward: dict | None = None, frozen=()):
+    def __init__(self, P: np.ndarray, elems, fixed: np.ndarray, ideal: np.ndarray, least: np.ndarray | None = None, toward: dict | None = None):
         self.P = np.array(P, dtype=float)
         self.quads: list[list[int] | None] = [list(map(int, q)) for q in elems]
         self.of: list[set[int]] = [set() for _ in range(len(P))]
@@ -117,7 +117,6 @@ class _Mesh:
         self.ideal = ideal
         self.least = np.where(fixed, 2, 3) if least is None else least
         self.toward = toward
-        self.frozen = set(frozen)  # element slots no operation may change
         self.alive = np.ones(len(P), dtype=bool)
         self._nb: dict[int, frozenset[int]] = {}
 
@@ -272,7 +271,7 @@ def _try(mesh: _Mesh, ks_before: list[int], nodes: set[int], apply, floor_keep: 
 def _rotations(mesh: _Mesh, a: int, b: int):
     """The two rotations of edge ``a-b``: (valence changes, new quads, quads replaced)."""
     ks = mesh.edge_quads(a, b)
-    if len(ks) != 2 or any(len(mesh.quads[k]) != 4 or k in mesh.frozen for k in ks):
+    if len(ks) != 2 or any(len(mesh.quads[k]) != 4 for k in ks):
         return []
     k1, k2 = ks
     _, _, c, d = mesh.quad_from(k1, a)
@@ -291,7 +290,7 @@ def _collapses(mesh: _Mesh, k: int):
     """The two diagonal collapses of quad ``k``: (valence changes, kept node, removed node, quad)."""
     q = mesh.quads[k]
     out = []
-    if len(q) != 4 or k in mesh.frozen:
+    if len(q) != 4:
         return out
     for i in (0, 1):
         a, b, c, d = q[i], q[i + 1], q[(i + 2) % 4], q[(i + 3) % 4]
@@ -341,7 +340,7 @@ def _do_collapse(mesh: _Mesh, keep: int, gone: int, k: int):
 
 def _do_doublet(mesh: _Mesh, n: int):
     k1, k2 = sorted(mesh.of[n])
-    if len(mesh.quads[k1]) != 4 or len(mesh.quads[k2]) != 4 or mesh.frozen.intersection((k1, k2)):
+    if len(mesh.quads[k1]) != 4 or len(mesh.quads[k2]) != 4:
         return None
     _, a, x, b = mesh.quad_from(k1, n)
     q2 = mesh.quad_from(k2, n)
@@ -540,8 +539,6 @@ def _merge_triangles(mesh: _Mesh, t: int, floor_keep: float) -> bool:
     """Remove triangle ``t`` and another one by re-quadrangulating a strip between them."""
     cands = []
     for path in _strips(mesh, t, STRIP_QUADS):
-        if mesh.frozen.intersection(path):
-            continue
         for cost, new in _strip_options(mesh, path):
             if cost < (0, 0):
                 cands.append((cost, len(path), new, path))
@@ -560,12 +557,11 @@ def clean_up_elements(
     ideal: np.ndarray,
     least: np.ndarray | None = None,
     toward: dict | None = None,
-    frozen: Sequence[int] = (),
 ) -> tuple[np.ndarray, list[list[int]], np.ndarray]:
     """The clean-up on a mesh of quads and triangles (the triangles are kept as they are and
     only bound the operations): ``(points, elements, alive)`` where ``alive`` marks the nodes
     still used; removed nodes keep their rows, so ids do not change."""
-    mesh = _Mesh(np.asarray(points, dtype=float), elems, np.asarray(fixed, dtype=bool), np.asarray(ideal), least, toward, frozen)
+    mesh = _Mesh(np.asarray(points, dtype=float), elems, np.asarray(fixed, dtype=bool), np.asarray(ideal), least, toward)
     for _ in range(PASSES):
         todo = [v for v in range(len(mesh.P)) if mesh.alive[v] and mesh.of[v] and mesh.val(v) != mesh.ideal[v]]
         changed = False

@@ -811,11 +811,6 @@ UNCLEAN_MARGIN = 0.1
 UNCLEAN_BELOW = 0.4
 
 
-#: a coarse boundary edge whose fine nodes stray from its chord by more than this share of
-#: its length is *bent* (a corner of the boundary inside it)
-BENT_EDGE = 0.15
-
-
 def _cleaned(pts: list, elems: list[list[int]], n0: int, work, bnd_nodes: dict) -> list[list[int]]:
     """The coarse elements after the topological clean-up (coarse vertices fixed; their ideal
     and least valence by the fine loops' angles ``work``, since a refined element's corner at
@@ -828,23 +823,10 @@ def _cleaned(pts: list, elems: list[list[int]], n0: int, work, bnd_nodes: dict) 
     least = least_valence(P0, work, len(pts))
     fixed = np.zeros(len(pts), dtype=bool)
     fixed[:n0] = True
-    toward, bent = {}, set()
+    toward = {}
     for ids in bnd_nodes.values():
         toward[(ids[0], ids[-1])], toward[(ids[-1], ids[0])] = ids[1], ids[-2]
-        a, b = P0[ids[0]], P0[ids[-1]]
-        chord = b - a
-        off = np.abs(_cross(chord, P0[ids[1:-1]] - a)) / max(float(np.hypot(*chord)), 1e-300) ** 2
-        if off.max(initial=0.0) > BENT_EDGE:
-            bent.add((ids[0], ids[-1]))
-    # an element on a bent coarse boundary edge (a corner inside the edge) is left as it is,
-    # its nodes unmoved: its refined shape depends on the fine polyline, not on the chord
-    frozen = []
-    for k, e in enumerate(elems):
-        m = len(e)
-        if any((e[i], e[(i + 1) % m]) in bent or (e[(i + 1) % m], e[i]) in bent for i in range(m)):
-            frozen.append(k)
-            fixed[e] = True
-    P, elems, alive = clean_up_elements(P0, elems, fixed, ideal, least, toward, frozen)
+    P, elems, alive = clean_up_elements(P0, elems, fixed, ideal, least, toward)
     alive[:n0] = True
     new_id = np.cumsum(alive) - 1
     pts[n0:] = list(P[n0:][alive[n0:]])
