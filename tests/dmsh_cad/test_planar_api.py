@@ -59,8 +59,14 @@ def test_the_shipped_agent_meshes_a_square_alone_and_auto_reports_it():
     from dmsh_cad.io import read_domain
 
     star = read_domain(ROOT / "samples" / "domains" / "star1.json")[0]
-    a = dmsh_cad.mesh_polygon(star)  # not a submappable block: the agent's
-    assert a.info["blocks"][0]["method"] == "agent"
+    a = dmsh_cad.mesh_polygon(star)  # not a submappable block: the agent's, against the fallback
+    info = a.info["blocks"][0]
+    alone = dmsh_cad.mesh_polygon(star, method="agent").quality()
+    if info["method"] == "fallback":  # kept only where it beats the agent's mesh
+        assert any(t.startswith("agent: min") for t in info["tried"])
+        assert a.quality()["mean"] >= alone["mean"] and a.quality()["min"] >= alone["min"]
+    else:
+        assert info["method"] == "agent"
 
 
 def test_closing_point_and_orientation_are_accepted():
