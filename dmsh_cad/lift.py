@@ -224,8 +224,9 @@ def lift_blocks(model: ob.BRepModel, blocks, results, order, edge_xyz: np.ndarra
     """Every planar block's mesh onto its surface.
 
     "auto" judged each block in its 2D frame; where the frame is far from isometric the 3D
-    quality can be much lower: then the methods after the one used get their turn, and the
-    best 3D minimum is kept. MeshingError where a block has no planar mesh at all.
+    quality can be much lower: then the methods after the one used get their turn (or, after
+    the last one, the methods before it: a mesh that won in 2D may lose in 3D), and the best
+    3D minimum is kept. MeshingError where a block has no planar mesh at all.
     """
     from .meshing import mesh_chunk
     from .planar import AUTO_ACCEPT
@@ -237,6 +238,8 @@ def lift_blocks(model: ob.BRepModel, blocks, results, order, edge_xyz: np.ndarra
         lifted = lift_block(model, block, xy, quads, edge_xyz)
         q3 = lifted.min_quality()
         rest = list(order[order.index(info["method"]) + 1 :]) if info["method"] in order else []
+        if not rest and info["method"] in order:
+            rest = [m for m in order if m != info["method"]]
         if q3 < AUTO_ACCEPT and rest:
             ((xy2, quads2, info2),) = mesh_chunk([(block.points, list(block.loops), rest, block.corner_types)])
             if xy2 is not None:
