@@ -71,35 +71,35 @@ def least_valence(points: np.ndarray, loops: Sequence[np.ndarray], n: int) -> np
 MAX_CORNER = math.radians(150.0)
 
 
-def element_quality(P: np.ndarray, elems: Sequence[Sequence[int]], toward: dict | None = None) -> np.ndarray:
+def element_quality(
+    P: np.ndarray, elems: Sequence[Sequence[int]], toward: dict | None = None, heads: np.ndarray | None = None
+) -> np.ndarray:
     """Per element the smallest corner sine (the cross product of its two edges over their
     lengths): a quad's scaled Jacobian; a triangle's over that of an equilateral one (1 for
     equilateral). Negative when inverted.
 
     ``toward`` maps an edge ``(v, u)`` of a coarse element along the boundary to the first
     fine node ``w`` from ``v`` towards ``u``: the corner at ``v`` is then measured along
-    ``v -> w``, as the refined element will have it."""
-    a, nxt, prv, scale, owner = [], [], [], [], []
-    for k, e in enumerate(elems):
-        m = len(e)
-        for i in range(m):
-            v, u, w = e[i], e[(i + 1) % m], e[i - 1]
-            if toward:
-                u, w = toward.get((v, u), u), toward.get((v, w), w)
-            a.append(v)
-            nxt.append(u)
-            prv.append(w)
-            owner.append(k)
-        scale.append(1.0 if m == 4 else math.sqrt(3) / 2)
-    if not a:
-        return np.empty(0)
-    a, nxt, prv = np.array(a), np.array(nxt), np.array(prv)
-    e1, e2 = P[nxt] - P[a], P[prv] - P[a]
-    cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    sine = cross / np.maximum(np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1), 1e-300)
+    ``v -> w``, as the refined element will have it; ``heads`` (optional) marks the nodes
+    ``v`` that start a key of ``toward``."""
     out = np.full(len(elems), np.inf)
-    np.minimum.at(out, np.array(owner), sine)
-    return out / np.array(scale)
+    for m, scale in ((4, 1.0), (3, math.sqrt(3) / 2)):
+        idx = [k for k, e in enumerate(elems) if len(e) == m]
+        if not idx:
+            continue
+        E = np.array([elems[k] for k in idx], dtype=np.int64)
+        a, nxt, prv = E.ravel(), np.roll(E, -1, axis=1).ravel(), np.roll(E, 1, axis=1).ravel()
+        if toward:
+            at = range(len(a)) if heads is None else np.flatnonzero(heads[a]).tolist()
+            for i in at:
+                v = int(a[i])
+                nxt[i] = toward.get((v, int(nxt[i])), nxt[i])
+                prv[i] = toward.get((v, int(prv[i])), prv[i])
+        e1, e2 = P[nxt] - P[a], P[prv] - P[a]
+        cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+        sine = cross / np.maximum(np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1), 1e-300)
+        out[idx] = sine.reshape(-1, m).min(axis=1) / scale
+    return out
 
 
 class _Mesh:
@@ -117,6 +117,9 @@ class _Mesh:
         self.ideal = ideal
         self.least = np.where(fixed, 2, 3) if least is None else least
         self.toward = toward
+        self.heads = np.zeros(len(P), dtype=bool)
+        if toward:
+            self.heads[[v for v, _ in toward]] = True
         self.alive = np.ones(len(P), dtype=bool)
         self._nb: dict[int, frozenset[int]] = {}
 
@@ -184,12 +187,12 @@ class _Mesh:
 
     def min_sj(self, ks) -> float:
         elems = [self.quads[k] for k in ks]
-        return float(element_quality(self.P, elems, self.toward).min()) if elems else 1.0
+        return float(element_quality(self.P, elems, self.toward, self.heads).min()) if elems else 1.0
 
     def acceptable(self, elems, ref: dict, floor: float) -> bool:
         """Whether every element is at least the lower of :data:`KEEP_ABOVE` and its quality
         before (``ref``, by node tuple) or, for a new element, ``floor``."""
-        q = element_quality(self.P, elems, self.toward)
+        q = element_quality(self.P, elems, self.toward, self.heads)
         need = np.array([min(ref.get(tuple(e), floor), KEEP_ABOVE) for e in elems])
         return bool(np.all(q >= need - 1e-12))
 
@@ -247,7 +250,7 @@ def _try(mesh: _Mesh, ks_before: list[int], nodes: set[int], apply, floor_keep: 
     around = mesh.local_quads(touched)
     undo = _Undo(mesh, around, touched)
     before = [mesh.quads[k] for k in around]
-    ref = dict(zip(map(tuple, before), element_quality(mesh.P, before, mesh.toward)))
+    ref = dict(zip(map(tuple, before), element_quality(mesh.P, before, mesh.toward, mesh.heads)))
     apply()
     mesh.forget(touched)
     live = [v for v in touched if mesh.alive[v]]
