@@ -425,9 +425,9 @@ def _quadrangulate(V: tuple[int, ...]) -> list[tuple]:
             a, b, c = V[1 : i + 1], V[i : j + 1], V[j:] + V[:1]
             if len(a) % 2 or len(b) % 2 or len(c) % 2:
                 continue
-            for qa in _QCACHE(a):
-                for qb in _QCACHE(b):
-                    for qc in _QCACHE(c):
+            for qa in _divisions_of(a):
+                for qb in _divisions_of(b):
+                    for qc in _divisions_of(c):
                         out.append(((V[0], V[1], V[i], V[j]),) + qa + qb + qc)
     return out
 
@@ -435,8 +435,9 @@ def _quadrangulate(V: tuple[int, ...]) -> list[tuple]:
 _QMEMO: dict[tuple, list] = {}
 
 
-def _QCACHE(V: tuple) -> list:
-    # memoised by the vertex count: relabel a cached division of range(len(V))
+def _divisions_of(V: tuple) -> list:
+    """The divisions of polygon ``V``: those of ``range(len(V))``, memoised by the vertex
+    count, relabelled."""
     n = len(V)
     if n not in _QMEMO:
         _QMEMO[n] = _quadrangulate(tuple(range(n))) if n > 4 else (
@@ -534,7 +535,7 @@ def _strip_options(mesh: _Mesh, path: list[int]):
 
 def _is_old_edge(mesh: _Mesh, path: list[int], a: int, b: int) -> bool:
     """Whether ``a-b`` is an edge shared by two elements of ``path`` (it may be reused)."""
-    ks = [k for k in mesh.edge_quads(a, b)]
+    ks = mesh.edge_quads(a, b)
     return len(ks) == 2 and all(k in path for k in ks)
 
 
