@@ -338,7 +338,6 @@ def _augment(mate: np.ndarray, nbrs: list[list[int]], depth: int) -> None:
             t = prev
 
 
-
 # ------------------------------------------------------------------------------------------
 # step 3: parity paths
 # ------------------------------------------------------------------------------------------
@@ -798,7 +797,7 @@ def _coarse_elements(pts: list, work, C, cl_idx, coarse_ids, bnd_nodes: dict, re
     cq, ct = _recombine(P0, tris_f, set(bnd_nodes), min_quality=0.55, augment=clean, least=least)
     if not clean:
         return cq + ct
-    return _cleaned(pts, cq + ct, n0, work, bnd_nodes)
+    return _cleaned(P0, pts, cq + ct, n0, work, bnd_nodes, least)
 
 
 #: topological clean-up of the recombined coarse mesh (:mod:`dmsh_cad.cleanup`)
@@ -811,16 +810,15 @@ UNCLEAN_MARGIN = 0.1
 UNCLEAN_BELOW = 0.4
 
 
-def _cleaned(pts: list, elems: list[list[int]], n0: int, work, bnd_nodes: dict) -> list[list[int]]:
+def _cleaned(P0: np.ndarray, pts: list, elems: list[list[int]], n0: int, work, bnd_nodes: dict, least: np.ndarray) -> list[list[int]]:
     """The coarse elements after the topological clean-up (coarse vertices fixed; their ideal
     and least valence by the fine loops' angles ``work``, since a refined element's corner at
     a coarse vertex spans the fine angle there), the coarse interior nodes it removed dropped
     from the tail of ``pts`` (every node from ``n0`` on is a coarse interior node). An
     element's corner at a coarse vertex is judged along the fine boundary edge there
-    (``bnd_nodes``: the fine nodes of each coarse boundary edge)."""
-    P0 = np.array(pts)
+    (``bnd_nodes``: the fine nodes of each coarse boundary edge). ``P0`` is ``pts`` as an
+    array, ``least`` the least valences the recombination used."""
     ideal = ideal_valence(P0, work, len(pts))
-    least = least_valence(P0, work, len(pts))
     fixed = np.zeros(len(pts), dtype=bool)
     fixed[:n0] = True
     toward = {}
