@@ -82,6 +82,8 @@ def element_quality(
     fine node ``w`` from ``v`` towards ``u``: the corner at ``v`` is then measured along
     ``v -> w``, as the refined element will have it; ``heads`` (optional) marks the nodes
     ``v`` that start a key of ``toward``."""
+    if len(elems) <= SMALL:
+        return np.array([_quality_one(P, e, toward, heads) for e in elems], dtype=float)
     out = np.full(len(elems), np.inf)
     for m, scale in ((4, 1.0), (3, math.sqrt(3) / 2)):
         idx = [k for k, e in enumerate(elems) if len(e) == m]
@@ -100,6 +102,37 @@ def element_quality(
         sine = cross / np.maximum(np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1), 1e-300)
         out[idx] = sine.reshape(-1, m).min(axis=1) / scale
     return out
+
+
+#: element lists up to this long are judged one element at a time (numpy's overhead dominates)
+SMALL = 64
+
+
+def _quality_one(P: np.ndarray, e: Sequence[int], toward: dict | None, heads: np.ndarray | None) -> float:
+    """:func:`element_quality` of one element, in plain floats (the same arithmetic)."""
+    m = len(e)
+    xy = P[e].tolist()
+    best = math.inf
+    for i in range(m):
+        j, h = (i + 1) % m, i - 1
+        (ax, ay), (nx, ny), (px, py) = xy[i], xy[j], xy[h]
+        if toward and (heads is None or heads[e[i]]):
+            v = e[i]
+            w = toward.get((v, e[j]))
+            if w is not None:
+                nx, ny = P[w].tolist()
+            w = toward.get((v, e[h]))
+            if w is not None:
+                px, py = P[w].tolist()
+        e1x, e1y, e2x, e2y = nx - ax, ny - ay, px - ax, py - ay
+        cross = e1x * e2y - e1y * e2x
+        sine = cross / max(math.sqrt(e1x * e1x + e1y * e1y) * math.sqrt(e2x * e2x + e2y * e2y), 1e-300)
+        if sine < best:
+            best = sine
+    return best / (1.0 if m == 4 else _TRIANGLE)
+
+
+_TRIANGLE = math.sqrt(3) / 2
 
 
 class _Mesh:
@@ -122,6 +155,32 @@ class _Mesh:
             self.heads[[v for v, _ in toward]] = True
         self.alive = np.ones(len(P), dtype=bool)
         self._nb: dict[int, frozenset[int]] = {}
+        # every taken operation ticks the clock and stamps the nodes of the elements it
+        # replaced and made; an attempt that failed at some time cannot succeed later unless a
+        # node within its reach has been stamped since (:meth:`unchanged_since`)
+        self.clock = 0
+        self.stamp = [0] * len(P)
+        self.failed: dict[tuple[str, int], int] = {}
+
+    def unchanged_since(self, key: tuple[str, int], start, reach: int) -> bool:
+        """Whether the attempt ``key`` failed before and no node within ``reach`` element
+        steps of ``start`` has changed since (its outcome would be the same failure)."""
+        when = self.failed.get(key)
+        if when is None:
+            return False
+        seen, frontier = set(start), list(start)
+        for _ in range(reach + 1):
+            if any(self.stamp[v] > when for v in frontier):
+                return False
+            nxt = []
+            for v in frontier:
+                for k in self.of[v]:
+                    for u in self.quads[k]:
+                        if u not in seen:
+                            seen.add(u)
+                            nxt.append(u)
+            frontier = nxt
+        return True
 
     # -- topology ------------------------------------------------------------------------
     def nbrs(self, v: int) -> frozenset[int]:
@@ -192,9 +251,16 @@ class _Mesh:
     def acceptable(self, elems, ref: dict, floor: float) -> bool:
         """Whether every element is at least the lower of :data:`KEEP_ABOVE` and its quality
         before (``ref``, by node tuple) or, for a new element, ``floor``."""
-        q = element_quality(self.P, elems, self.toward, self.heads)
-        need = np.array([min(ref.get(tuple(e), floor), KEEP_ABOVE) for e in elems])
-        return bool(np.all(q >= need - 1e-12))
+        if len(elems) > SMALL:
+            q = element_quality(self.P, elems, self.toward, self.heads)
+            need = np.array([min(ref.get(tuple(e), floor), KEEP_ABOVE) for e in elems])
+            return bool(np.all(q >= need - 1e-12))
+        # the new elements first: they fail most often, and the first failure decides
+        for e in sorted(elems, key=lambda e: tuple(e) in ref):
+            need = min(ref.get(tuple(e), floor), KEEP_ABOVE)
+            if not _quality_one(self.P, e, self.toward, self.heads) >= need - 1e-12:
+                return False
+        return True
 
     def relax(self, movable: list[int], ref: dict, floor: float, around):
         """Positions of ``movable`` (free nodes) after a few Jacobi sweeps to the mean of their
@@ -242,7 +308,6 @@ class _Undo:
 
 def _try(mesh: _Mesh, ks_before: list[int], nodes: set[int], apply, floor_keep: float) -> bool:
     """Apply a topological change, relax the free nodes around it, keep it if the guard holds."""
-    old_min = mesh.min_sj(ks_before)
     ring = set()
     for v in nodes:
         ring |= mesh.nbrs(v)
@@ -250,7 +315,8 @@ def _try(mesh: _Mesh, ks_before: list[int], nodes: set[int], apply, floor_keep: 
     around = mesh.local_quads(touched)
     undo = _Undo(mesh, around, touched)
     before = [mesh.quads[k] for k in around]
-    ref = dict(zip(map(tuple, before), element_quality(mesh.P, before, mesh.toward, mesh.heads)))
+    ref = dict(zip(map(tuple, before), element_quality(mesh.P, before, mesh.toward, mesh.heads).tolist()))
+    old_min = min(ref[tuple(mesh.quads[k])] for k in ks_before)  # ks_before lies in around
     apply()
     mesh.forget(touched)
     live = [v for v in touched if mesh.alive[v]]
@@ -268,6 +334,9 @@ def _try(mesh: _Mesh, ks_before: list[int], nodes: set[int], apply, floor_keep: 
     if relaxed:
         ids, pos = relaxed
         mesh.P[ids] = pos
+    mesh.clock += 1
+    for v in set().union(*undo.quads.values(), *(mesh.quads[k] or () for k in around)):
+        mesh.stamp[v] = mesh.clock
     return True
 
 
@@ -365,8 +434,20 @@ def _do_doublet(mesh: _Mesh, n: int):
 
 def _improve_at(mesh: _Mesh, v: int, floor_keep: float) -> bool:
     """Try the operations around node ``v``, best energy change first; True when one is taken."""
-    if not mesh.alive[v]:
+    if not mesh.alive[v] or mesh.unchanged_since(("v", v), (v,), NODE_REACH):
         return False
+    if _improve_at_once(mesh, v, floor_keep):
+        return True
+    mesh.failed[("v", v)] = mesh.clock
+    return False
+
+
+#: element steps from a node within which an attempt at it reads the mesh
+NODE_REACH = 5
+
+
+def _improve_at_once(mesh: _Mesh, v: int, floor_keep: float) -> bool:
+    """:func:`_improve_at` without the memory of failures."""
     if not mesh.fixed[v] and mesh.val(v) == 2:
         got = _do_doublet(mesh, v)
         if got is not None:
@@ -409,7 +490,17 @@ def quadrangulations(n: int) -> list[list[tuple[int, int, int, int]]]:
     """Every division of a convex ``n``-gon (``n`` even, vertices ``0..n-1``) into quads by
     diagonals, as lists of counter-clockwise vertex quadruples (3 for a hexagon, 12 for an
     octagon, 55 for a decagon)."""
-    return [list(q) for q in _quadrangulate(tuple(range(n)))]
+    return [list(q) for q in _shared_quadrangulations(n)]
+
+
+_DIVISIONS: dict[int, tuple] = {}
+
+
+def _shared_quadrangulations(n: int) -> tuple:
+    """:func:`quadrangulations`, memoised by the vertex count, as shared tuples."""
+    if n not in _DIVISIONS:
+        _DIVISIONS[n] = tuple(_quadrangulate(tuple(range(n))))
+    return _DIVISIONS[n]
 
 
 def _quadrangulate(V: tuple[int, ...]) -> list[tuple]:
@@ -448,6 +539,9 @@ def _divisions_of(V: tuple) -> list:
 
 #: most quads a triangle-to-triangle strip passes through (its union has 2k + 4 sides)
 STRIP_QUADS = 3
+#: element steps from a triangle's nodes within which a strip attempt reads the mesh (the
+#: strip and the other triangle, then the guard's rings around them)
+TRIANGLE_REACH = STRIP_QUADS + 5
 
 
 def _strips(mesh: _Mesh, t: int, depth: int) -> list[list[int]]:
@@ -507,30 +601,38 @@ def _strip_options(mesh: _Mesh, path: list[int]):
             old[v] = old.get(v, 0) + 1
     outside = {v: mesh.nbrs(v) for v in poly}
     n = len(poly)
+    n_tri = sum(len(mesh.quads[k]) == 3 for k in path)
     out = []
-    for div in quadrangulations(n):
-        new_deg: dict[int, int] = {}
-        ok = True
-        for quad in div:
-            for i in range(4):
-                a, b = quad[i], quad[(i + 1) % 4]
-                if (b - a) % n in (1, n - 1):
-                    continue  # a side of the polygon
-                if a < b:
-                    va, vb = poly[a], poly[b]
-                    if vb in outside[va] and not _is_old_edge(mesh, path, va, vb):
-                        ok = False
-                    new_deg[va] = new_deg.get(va, 0) + 1
-                    new_deg[vb] = new_deg.get(vb, 0) + 1
-        if not ok:
-            continue
-        changes = {v: new_deg.get(v, 0) - old.get(v, 0) for v in poly}
-        if not mesh.legal(changes):
-            continue
-        d_irr, d_sq = mesh.cost(changes)
-        n_tri = sum(len(mesh.quads[k]) == 3 for k in path)
-        out.append(((d_irr - n_tri, d_sq - n_tri), [[poly[i] for i in quad] for quad in div]))
+    for div, diagonals in zip(_shared_quadrangulations(n), _shared_diagonals(n)):
+        deg = [0] * n
+        for a, b in diagonals:
+            va, vb = poly[a], poly[b]
+            if vb in outside[va] and not _is_old_edge(mesh, path, va, vb):
+                break
+            deg[a] += 1
+            deg[b] += 1
+        else:
+            changes = {v: deg[i] - old.get(v, 0) for i, v in enumerate(poly)}
+            if not mesh.legal(changes):
+                continue
+            d_irr, d_sq = mesh.cost(changes)
+            out.append(((d_irr - n_tri, d_sq - n_tri), [[poly[i] for i in quad] for quad in div]))
     return out
+
+
+_DIAGONALS: dict[int, tuple] = {}
+
+
+def _shared_diagonals(n: int) -> tuple:
+    """Per division of :func:`_shared_quadrangulations` its diagonals ``(a, b)``, ``a < b``
+    (the edges that are not sides of the polygon)."""
+    if n not in _DIAGONALS:
+        _DIAGONALS[n] = tuple(
+            tuple(sorted({(min(q[i], q[(i + 1) % 4]), max(q[i], q[(i + 1) % 4])) for q in div for i in range(4)
+                          if (q[(i + 1) % 4] - q[i]) % n not in (1, n - 1)}))
+            for div in _shared_quadrangulations(n)
+        )
+    return _DIAGONALS[n]
 
 
 def _is_old_edge(mesh: _Mesh, path: list[int], a: int, b: int) -> bool:
@@ -541,6 +643,17 @@ def _is_old_edge(mesh: _Mesh, path: list[int], a: int, b: int) -> bool:
 
 def _merge_triangles(mesh: _Mesh, t: int, floor_keep: float) -> bool:
     """Remove triangle ``t`` and another one by re-quadrangulating a strip between them."""
+    key = ("t", t)
+    if mesh.unchanged_since(key, mesh.quads[t], TRIANGLE_REACH):
+        return False
+    if _merge_triangles_once(mesh, t, floor_keep):
+        return True
+    mesh.failed[key] = mesh.clock
+    return False
+
+
+def _merge_triangles_once(mesh: _Mesh, t: int, floor_keep: float) -> bool:
+    """:func:`_merge_triangles` without the memory of failures."""
     cands = []
     for path in _strips(mesh, t, STRIP_QUADS):
         for cost, new in _strip_options(mesh, path):

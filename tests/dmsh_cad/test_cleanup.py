@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from agents.geometry.loops import signed_area
 from agents.geometry.quality import scaled_jacobian
-from dmsh_cad import fallback
+from dmsh_cad import cleanup, fallback
 from dmsh_cad.cleanup import (
     KEEP_ABOVE,
     clean_up,
@@ -197,3 +197,28 @@ def test_cleaned_coarse_mesh_leaves_fewer_irregular_nodes():
     share1 = irregular_interior(P1, Q1, n) / (len(P1) - n)
     assert share1 < 0.7 * share0
     assert scaled_jacobian(P1, Q1).mean() >= scaled_jacobian(P0, Q0).mean()
+
+
+def test_the_memory_of_failed_attempts_changes_no_mesh(monkeypatch):
+    # an attempt that failed is skipped while nothing within its reach changes; with the
+    # memory switched off every attempt is made again, and the meshes must be the same
+    path = Path(__file__).resolve().parents[2] / "samples" / "domains" / "boundary9.json"
+    pts = np.array(json.loads(path.read_text()), dtype=float)
+    if signed_area(pts) < 0:
+        pts = pts[::-1].copy()
+    loops = [np.arange(len(pts))]
+    skipped = []
+    remember = cleanup._Mesh.unchanged_since
+
+    def counting(self, key, start, reach):
+        out = remember(self, key, start, reach)
+        skipped.append(out)
+        return out
+
+    monkeypatch.setattr(cleanup._Mesh, "unchanged_since", counting)
+    P1, Q1 = fallback.mesh_region(pts, loops)
+    assert any(skipped)  # the memory did skip attempts here
+    monkeypatch.setattr(cleanup._Mesh, "unchanged_since", lambda self, key, start, reach: False)
+    P0, Q0 = fallback.mesh_region(pts, loops)
+    np.testing.assert_array_equal(P1, P0)
+    np.testing.assert_array_equal(Q1, Q0)
