@@ -248,26 +248,33 @@ class _Mesh:
         elems = [self.quads[k] for k in ks]
         return float(element_quality(self.P, elems, self.toward, self.heads).min()) if elems else 1.0
 
-    def acceptable(self, elems, ref: dict, floor: float) -> bool:
+    def acceptable(self, elems, before: _Before, floor: float, moved: set[int]) -> bool:
         """Whether every element is at least the lower of :data:`KEEP_ABOVE` and its quality
-        before (``ref``, by node tuple) or, for a new element, ``floor``."""
+        ``before`` or, for a new element, ``floor``. An element that was there before and has
+        none of the ``moved`` nodes keeps its quality and passes."""
         if len(elems) > SMALL:
             q = element_quality(self.P, elems, self.toward, self.heads)
-            need = np.array([min(ref.get(tuple(e), floor), KEEP_ABOVE) for e in elems])
+            need = np.array([min(before.quality(e) if tuple(e) in before else floor, KEEP_ABOVE) for e in elems])
             return bool(np.all(q >= need - 1e-12))
         # the new elements first: they fail most often, and the first failure decides
-        for e in sorted(elems, key=lambda e: tuple(e) in ref):
-            need = min(ref.get(tuple(e), floor), KEEP_ABOVE)
+        for e in sorted(elems, key=lambda e: tuple(e) in before):
+            if tuple(e) not in before:
+                need = min(floor, KEEP_ABOVE)
+            elif moved.isdisjoint(e):
+                continue
+            else:
+                need = min(before.quality(e), KEEP_ABOVE)
             if not _quality_one(self.P, e, self.toward, self.heads) >= need - 1e-12:
                 return False
         return True
 
-    def relax(self, movable: list[int], ref: dict, floor: float, around):
+    def relax(self, movable: list[int], before: _Before, floor: float, around):
         """Positions of ``movable`` (free nodes) after a few Jacobi sweeps to the mean of their
         neighbours, as ``(ids, positions)``; None where the elements at ``movable`` and
         ``around`` are then not :meth:`acceptable`."""
         ks = self.local_quads(set(movable) | set(around))
         elems = [self.quads[k] for k in ks]
+        moved = set(movable)
         movable = np.asarray(movable, dtype=np.int64)
         nb = [np.fromiter(self.nbrs(int(v)), dtype=np.int64) for v in movable]
         flat = np.concatenate(nb)
@@ -277,9 +284,30 @@ class _Mesh:
         for _ in range(RELAX_SWEEPS):
             self.P[movable] = np.add.reduceat(self.P[flat], starts, axis=0) / counts
         new = self.P[movable].copy()
-        ok = self.acceptable(elems, ref, floor)
+        ok = self.acceptable(elems, before, floor, moved)
         self.P[movable] = old
         return (movable, new) if ok else None
+
+
+class _Before:
+    """The elements around an operation as they were before it: their node tuples, and their
+    quality at the positions then, computed when asked."""
+
+    def __init__(self, mesh: _Mesh, elems):
+        self.mesh = mesh
+        self.P = mesh.P.copy()
+        self.tuples = set(map(tuple, elems))
+        self._quality: dict[tuple, float] = {}
+
+    def __contains__(self, key: tuple) -> bool:
+        return key in self.tuples
+
+    def quality(self, e) -> float:
+        key = tuple(e)
+        got = self._quality.get(key)
+        if got is None:
+            got = self._quality[key] = _quality_one(self.P, list(e), self.mesh.toward, self.mesh.heads)
+        return got
 
 
 #: Jacobi sweeps of the nodes around an operation before its quality is judged
@@ -314,19 +342,18 @@ def _try(mesh: _Mesh, ks_before: list[int], nodes: set[int], apply, floor_keep: 
     touched = nodes | ring
     around = mesh.local_quads(touched)
     undo = _Undo(mesh, around, touched)
-    before = [mesh.quads[k] for k in around]
-    ref = dict(zip(map(tuple, before), element_quality(mesh.P, before, mesh.toward, mesh.heads).tolist()))
-    old_min = min(ref[tuple(mesh.quads[k])] for k in ks_before)  # ks_before lies in around
+    before = _Before(mesh, [mesh.quads[k] for k in around])
+    old_min = min(before.quality(mesh.quads[k]) for k in ks_before)  # ks_before lies in around
     apply()
     mesh.forget(touched)
     live = [v for v in touched if mesh.alive[v]]
     movable = [v for v in live if not mesh.fixed[v]]
     floor = min(old_min, floor_keep)
     if movable:
-        relaxed = mesh.relax(movable, ref, floor, live)
+        relaxed = mesh.relax(movable, before, floor, live)
     else:
         elems = [mesh.quads[k] for k in mesh.local_quads(live)]
-        relaxed = () if mesh.acceptable(elems, ref, floor) else None
+        relaxed = () if mesh.acceptable(elems, before, floor, set()) else None  # nothing moved
     if relaxed is None:
         undo()
         mesh.forget(touched)
