@@ -1,4 +1,9 @@
-"""Reading and writing: meshes through meshio (format by suffix), 2D domains from JSON.
+"""Reading and writing: meshes by suffix, 2D domains from JSON.
+
+Most formats go through meshio. Two are written here, because meshio's writers give files their
+clients cannot use: ``.msh`` (Gmsh 4.1 with an entity per CAD face, curve and point entities
+for the nodes on CAD edges and vertices, a physical group per face) and ``.inp`` (Abaqus /
+CalculiX shell elements, coordinates a solver's fields hold, an element and a node set per face).
 
 Every write goes to a temporary file in the target folder first and is renamed over the target
 only when complete, so a failed write never leaves a half-written file behind.
@@ -9,18 +14,20 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import IO, TYPE_CHECKING, Any, Literal, get_args
 
 import numpy as np
 
-from .errors import GeometryError
+from .errors import GeometryError, OptionError
 
 if TYPE_CHECKING:
     from .mesh import QuadMesh
 
-__all__ = ["write", "read", "read_domain", "SUFFIXES"]
+__all__ = ["write", "read", "read_domain", "SUFFIXES", "InpElement", "MeshEntities", "mesh_entities"]
 
 #: suffix -> meshio file format
 SUFFIXES = {
@@ -61,10 +68,17 @@ def default_file_mode() -> int:
 def write(mesh: QuadMesh, path: str | PathLike, **kwargs: Any) -> None:
     """Write ``mesh`` to ``path``; the suffix picks the format (see :data:`SUFFIXES`).
 
-    ``.msh`` is Gmsh 4.1 with one physical group per CAD face (tag = face id + 1).
+    ``.msh`` is Gmsh 4.1 (ASCII): a surface entity and a physical group ``face_<i>`` (tag
+    i + 1) per CAD face, the nodes on CAD edges and vertices in curve and point entities (see
+    :func:`mesh_entities`); it takes no options. ``.inp`` is an Abaqus / CalculiX mesh: shell
+    elements (``element=``, one of :data:`InpElement`, default ``"S4"``), coordinates as
+    ``%.9e``, ``*ELSET`` and ``*NSET`` ``face_<i>`` per CAD face. Other suffixes go through
+    meshio, which takes ``kwargs``.
 
     Raises:
         GeometryError: unknown or unsupported suffix.
+        OptionError: an ``element`` the ``.inp`` writer does not offer.
+        TypeError: an option the format does not take.
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -74,46 +88,256 @@ def write(mesh: QuadMesh, path: str | PathLike, **kwargs: Any) -> None:
             f"cannot write {path.name!r}: supported suffixes are "
             + ", ".join(s for s, f in SUFFIXES.items() if f)
         )
-    m = _to_meshio(mesh)
-    if fmt == "gmsh":
-        import meshio
+    own = _WRITERS.get(fmt)
+    if own is not None:
+        options = own.check(**kwargs)  # before any file exists
 
-        # one block, entity and physical group per CAD face (quads grouped by face)
-        kwargs.setdefault("file_format", "gmsh")
-        kwargs.setdefault("binary", False)
-        faces = np.unique(mesh.face_ids)
-        blocks = [mesh.quads[mesh.face_ids == f] for f in faces]
-        m = meshio.Mesh(
-            mesh.points,
-            [("quad", b) for b in blocks],
-            cell_data={
-                "gmsh:physical": [np.full(len(b), f + 1) for f, b in zip(faces, blocks)],
-                "gmsh:geometrical": [np.full(len(b), f + 1) for f, b in zip(faces, blocks)],
-            },
-            field_data={f"face_{f}": np.array([f + 1, 2]) for f in faces},
-        )
-        # each node is listed under the entity of one face that uses it
-        dim_tags = np.zeros((len(mesh.points), 2), dtype=np.int64)
-        dim_tags[:, 0] = 2
-        dim_tags[mesh.quads[::-1].ravel(), 1] = np.repeat(mesh.face_ids[::-1] + 1, 4)
-        m.point_data = {"gmsh:dim_tags": dim_tags}
+        def dump(tmp: str) -> None:
+            with open(tmp, "w", encoding="ascii", newline="\n") as f:
+                own.write(mesh, f, **options)
+
     else:
+        m = _to_meshio(mesh)
         kwargs.setdefault("file_format", fmt)
-    if fmt in ("obj", "ply", "abaqus"):
-        m.cell_data = {}
-    if fmt == "xdmf":
-        kwargs.setdefault("data_format", "XML")  # no .h5 side file: one file, renamed atomically
+        if fmt in ("obj", "ply"):
+            m.cell_data = {}
+        if fmt == "xdmf":
+            kwargs.setdefault("data_format", "XML")  # no .h5 side file: one file, renamed atomically
+
+        def dump(tmp: str) -> None:
+            m.write(tmp, **kwargs)
+
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
     os.close(fd)
     try:
-        m.write(tmp, **kwargs)
+        dump(tmp)
         os.chmod(tmp, default_file_mode())  # mkstemp makes 0600; give the file the usual mode
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+# -- CAD entities recovered from the mesh ----------------------------------------------------
+@dataclass(frozen=True)
+class MeshEntities:
+    """The nodes of a mesh sorted onto CAD vertices, edges and faces, as Gmsh files them.
+
+    A *feature edge* is a mesh edge on a CAD edge: its quads lie on different faces, or it has
+    one quad only (a free edge) or more than two (a non-manifold edge). Feature edges chain into
+    curves; a curve ends at a node where the faces along it change or where other than two
+    feature edges meet (a CAD vertex), and a closed chain with no such node gets its lowest node
+    as its vertex. A node belongs to exactly one entity: a point, the inside of one curve, or the
+    inside of a face (the face of the first quad that uses it).
+
+    Attributes:
+        point_nodes: ``(P,)`` int64 node of each point entity.
+        curve_nodes: per curve, ``(k,)`` int64 nodes in order along it, both end nodes
+            included (equal on a closed curve).
+        curve_points: ``(C, 2)`` int64 point entity (index into ``point_nodes``) at the start
+            and end of each curve.
+        curve_faces: per curve, the sorted face ids it bounds (one for a free edge).
+        node_dim: ``(N,)`` int64 dimension of the entity holding each node (0, 1 or 2).
+        node_entity: ``(N,)`` int64 index of that entity: a point, a curve, or a face id.
+    """
+
+    point_nodes: np.ndarray
+    curve_nodes: list[np.ndarray]
+    curve_points: np.ndarray
+    curve_faces: list[tuple[int, ...]]
+    node_dim: np.ndarray
+    node_entity: np.ndarray
+
+
+def mesh_entities(mesh: QuadMesh) -> MeshEntities:
+    """Sort the nodes of ``mesh`` onto points, curves and faces (see :class:`MeshEntities`).
+
+    Found from the quads and their face ids alone: a seam edge of a periodic face, which has
+    the same face on both sides, stays inside its face.
+    """
+    quads, fids = mesh.quads, mesh.face_ids
+    n = len(mesh.points)
+    half = np.stack([quads, np.roll(quads, -1, axis=1)], axis=-1).reshape(-1, 2)
+    half_face = np.repeat(fids, 4)
+    edges, inv, use = np.unique(np.sort(half, axis=1), axis=0, return_inverse=True, return_counts=True)
+    inv = inv.reshape(-1)
+    fmin = np.full(len(edges), np.iinfo(np.int64).max)
+    fmax = np.full(len(edges), np.iinfo(np.int64).min)
+    np.minimum.at(fmin, inv, half_face)
+    np.maximum.at(fmax, inv, half_face)
+    feature = (use != 2) | (fmin != fmax)
+    fe = np.flatnonzero(feature)
+    on = feature[inv]
+    pairs = np.unique(np.column_stack([inv[on], half_face[on]]), axis=0)  # (edge, face), sorted
+    sig: dict[int, tuple[int, ...]] = {}
+    for e, f in pairs.tolist():
+        sig[e] = (*sig.get(e, ()), f)
+
+    at: dict[int, list[int]] = {}  # node -> its feature edges
+    for e in fe.tolist():
+        a, b = edges[e].tolist()
+        at.setdefault(a, []).append(e)
+        at.setdefault(b, []).append(e)
+    corner = {v for v, es in at.items() if len(es) != 2 or sig[es[0]] != sig[es[1]]}
+
+    point_of: dict[int, int] = {}
+    curve_nodes: list[np.ndarray] = []
+    curve_faces: list[tuple[int, ...]] = []
+    seen: set[int] = set()
+
+    def walk(start: int, e: int) -> None:
+        """One curve: from a corner along edge ``e`` to the next corner."""
+        curve_faces.append(sig[e])
+        chain, v = [start], start
+        while True:
+            seen.add(e)
+            a, b = edges[e].tolist()
+            v = b if a == v else a
+            chain.append(v)
+            if v in corner:
+                break
+            e = at[v][0] if at[v][1] == e else at[v][1]
+        for end in (chain[0], chain[-1]):
+            point_of.setdefault(end, len(point_of))
+        curve_nodes.append(np.array(chain, dtype=np.int64))
+
+    for v in sorted(corner):
+        for e in at[v]:
+            if e not in seen:
+                walk(v, e)
+    for e in fe.tolist():  # closed chains without a corner start at their lowest node
+        if e not in seen:
+            v = int(edges[e, 0])  # edges are sorted: the first one left starts at its lowest
+            corner.add(v)
+            walk(v, e)
+
+    node_dim = np.full(n, 2, dtype=np.int64)
+    node_entity = np.full(n, int(fids[0]) if len(fids) else 0, dtype=np.int64)
+    node_entity[quads[::-1].ravel()] = np.repeat(fids[::-1], 4)  # the first quad's face wins
+    for c, chain in enumerate(curve_nodes):
+        node_dim[chain[1:-1]] = 1
+        node_entity[chain[1:-1]] = c
+    point_nodes = np.array(sorted(point_of, key=point_of.get), dtype=np.int64)
+    node_dim[point_nodes] = 0
+    node_entity[point_nodes] = np.arange(len(point_nodes))
+    curve_points = np.array(
+        [[point_of[int(c[0])], point_of[int(c[-1])]] for c in curve_nodes], dtype=np.int64
+    ).reshape(-1, 2)
+    return MeshEntities(point_nodes, curve_nodes, curve_points, curve_faces, node_dim, node_entity)
+
+
+# -- the writers of this module ---------------------------------------------------------------
+def _bbox(xyz: np.ndarray) -> str:
+    return " ".join(f"{v:.16g}" for v in (*xyz.min(axis=0), *xyz.max(axis=0)))
+
+
+def _no_options() -> dict[str, Any]:
+    return {}
+
+
+def _write_msh41(mesh: QuadMesh, f: IO[str]) -> None:
+    """Gmsh 4.1 ASCII: entities, nodes by entity, quads by face (see :func:`write`)."""
+    pts, quads, fids = mesh.points, mesh.quads, mesh.face_ids
+    ent = mesh_entities(mesh)
+    faces = np.unique(fids)
+    bounding: dict[int, list[int]] = {int(fc): [] for fc in faces}
+    for c, fs in enumerate(ent.curve_faces):
+        for fc in fs:
+            bounding[fc].append(c + 1)
+    f.write("$MeshFormat\n4.1 0 8\n$EndMeshFormat\n")
+    f.write(f"$PhysicalNames\n{len(faces)}\n")
+    f.writelines(f'2 {fc + 1} "face_{fc}"\n' for fc in faces)
+    f.write("$EndPhysicalNames\n$Entities\n")
+    f.write(f"{len(ent.point_nodes)} {len(ent.curve_nodes)} {len(faces)} 0\n")
+    for k, v in enumerate(ent.point_nodes):
+        f.write(f"{k + 1} {' '.join(f'{x:.16g}' for x in pts[v])} 0\n")
+    for c, chain in enumerate(ent.curve_nodes):
+        a, b = ent.curve_points[c] + 1
+        f.write(f"{c + 1} {_bbox(pts[chain])} 0 2 {a} {-b}\n")
+    for fc in faces:
+        bc = bounding[int(fc)]
+        used = np.unique(quads[fids == fc])
+        f.write(" ".join([f"{fc + 1} {_bbox(pts[used])} 1 {fc + 1} {len(bc)}", *map(str, bc)]) + "\n")
+    f.write("$EndEntities\n")
+
+    # nodes: one block per entity that holds any (tags = index + 1, in mesh order within a block)
+    order = np.lexsort((np.arange(len(pts)), ent.node_entity, ent.node_dim))
+    key = ent.node_dim[order] * (len(pts) + int(faces.max(initial=0)) + 1) + ent.node_entity[order]
+    cuts = np.flatnonzero(np.diff(key)) + 1
+    blocks = np.split(order, cuts) if len(order) else []
+    f.write(f"$Nodes\n{len(blocks)} {len(pts)} 1 {len(pts)}\n")
+    for blk in blocks:
+        dim, e = int(ent.node_dim[blk[0]]), int(ent.node_entity[blk[0]])
+        f.write(f"{dim} {e + 1} 0 {len(blk)}\n")
+        np.savetxt(f, blk + 1, fmt="%d")
+        np.savetxt(f, pts[blk], fmt="%.17g")  # 17 digits: every float64 read back exactly
+    f.write("$EndNodes\n")
+
+    f.write(f"$Elements\n{len(faces)} {len(quads)} 1 {len(quads)}\n")
+    tags = np.arange(1, len(quads) + 1)
+    for fc in faces:
+        sel = fids == fc
+        f.write(f"2 {fc + 1} 3 {int(sel.sum())}\n")  # 3: the 4-node quadrangle
+        np.savetxt(f, np.column_stack([tags[sel], quads[sel] + 1]), fmt="%d")
+    f.write("$EndElements\n")
+
+
+#: the 4-node elements the .inp writer offers: shells (S4 full, S4R reduced integration) and
+#: membranes (M3D4 in Abaqus, SFM3D4 a surface element with no stiffness of its own)
+InpElement = Literal["S4", "S4R", "M3D4", "SFM3D4"]
+_SET_ROW = 10  # ids per set line: within CalculiX's 132 characters for 9-digit ids
+
+
+def _inp_options(element: str = "S4") -> dict[str, Any]:
+    if element not in get_args(InpElement):
+        raise OptionError(
+            f"element must be one of {', '.join(get_args(InpElement))} for .inp, got {element!r}"
+        )
+    return {"element": element}
+
+
+def _write_ids(f: IO[str], ids: np.ndarray) -> None:
+    for k in range(0, len(ids), _SET_ROW):
+        f.write(", ".join(map(str, ids[k : k + _SET_ROW].tolist())) + "\n")
+
+
+def _write_inp(mesh: QuadMesh, f: IO[str], element: str = "S4") -> None:
+    """Abaqus / CalculiX input: nodes, elements, a set per face (see :func:`write`)."""
+    pts, quads, fids = mesh.points, mesh.quads, mesh.face_ids
+    f.write(
+        f"** dmsh-cad all-quad surface mesh: {len(pts)} nodes, {len(quads)} {element} elements,"
+        f" {len(np.unique(fids))} faces\n"
+        "** sets: NALL, EALL and face_<i> (*ELSET and *NSET) for CAD face i\n"
+    )
+    f.write("*NODE, NSET=NALL\n")
+    np.savetxt(f, np.column_stack([np.arange(1, len(pts) + 1), pts]),
+               fmt=["%d", "%.9e", "%.9e", "%.9e"], delimiter=", ")
+    f.write(f"*ELEMENT, TYPE={element}, ELSET=EALL\n")
+    np.savetxt(f, np.column_stack([np.arange(1, len(quads) + 1), quads + 1]), fmt="%d", delimiter=", ")
+    for fc in np.unique(fids):
+        sel = np.flatnonzero(fids == fc)
+        f.write(f"*ELSET, ELSET=face_{fc}\n")
+        _write_ids(f, sel + 1)
+        f.write(f"*NSET, NSET=face_{fc}\n")
+        _write_ids(f, np.unique(quads[sel]) + 1)
+
+
+@dataclass(frozen=True)
+class _Writer:
+    """A format written by this module: ``check(**options)`` validates the options before any
+    file is made and returns them; ``write(mesh, file, **options)`` writes text."""
+
+    check: Callable[..., dict[str, Any]]
+    write: Callable[..., None]
+
+
+#: meshio format name -> writer of this module (the rest go through meshio)
+_WRITERS: dict[str, _Writer] = {
+    "gmsh": _Writer(_no_options, _write_msh41),
+    "abaqus": _Writer(_inp_options, _write_inp),
+}
 
 
 def read(path: str | PathLike) -> QuadMesh:
@@ -133,6 +357,16 @@ def read(path: str | PathLike) -> QuadMesh:
     if not blocks:
         raise GeometryError(f"{path.name} holds no quads")
     quads = np.concatenate([c.data for c in blocks])
+    points = m.points
+    try:
+        tags = _msh41_node_tags(path) if path.suffix.lower() == ".msh" else None
+    except (ValueError, IndexError):  # not laid out as Gmsh writes it: keep meshio's order
+        tags = None
+    if tags is not None and len(tags) == len(points) and np.array_equal(np.sort(tags), np.arange(len(tags))):
+        # meshio keeps Gmsh's nodes in file order (grouped by entity): put them back in tag order
+        points = np.empty_like(points)
+        points[tags] = m.points
+        quads = tags[quads]
     fids = None
     if "face_id" in m.cell_data:
         fids = np.concatenate(
@@ -142,8 +376,29 @@ def read(path: str | PathLike) -> QuadMesh:
         fids = np.concatenate(
             [d for c, d in zip(m.cells, m.cell_data["gmsh:physical"]) if c.type == "quad"]
         ) - 1
-    pts = m.points if m.points.shape[1] == 3 else np.column_stack([m.points, np.zeros(len(m.points))])
+    pts = points if points.shape[1] == 3 else np.column_stack([points, np.zeros(len(points))])
     return QuadMesh(pts, quads, fids)
+
+
+def _msh41_node_tags(path: Path) -> np.ndarray | None:
+    """``(N,)`` int64 tag - 1 of each node of an ASCII Gmsh 4.1 file, in file order; None for
+    other versions and binary files."""
+    with open(path, encoding="ascii", errors="replace") as f:
+        if f.readline().strip() != "$MeshFormat" or f.readline().split()[:2] != ["4.1", "0"]:
+            return None
+        for line in f:
+            if line.strip() == "$Nodes":
+                break
+        else:
+            return None
+        n_blocks = int(f.readline().split()[0])
+        tags = []
+        for _ in range(n_blocks):
+            n = int(f.readline().split()[3])
+            tags += [int(f.readline()) - 1 for _ in range(n)]
+            for _ in range(n):
+                f.readline()
+    return np.array(tags, dtype=np.int64)
 
 
 def read_domain(path: str | PathLike) -> tuple[np.ndarray, list[np.ndarray]]:
