@@ -1,7 +1,10 @@
 """Command line: ``python -m dmsh_cad mesh IN -o OUT``.
 
-Every :class:`DmshError` (bad input, unmeshable region) ends the program with exit code 2 and a
-single line on stderr; nothing half-written is left on disk.
+Every :class:`DmshError` (bad input, bad option, unmeshable region) and every ``OSError`` (a
+file that cannot be read or written) ends the program with exit code 2 and a single line on
+stderr. Inputs and targets are checked before any meshing; the mesh and the report are written
+to temporary files beside their targets and renamed into place only when both are complete, so
+nothing half-written is left on disk.
 """
 
 from __future__ import annotations
@@ -12,13 +15,151 @@ import os
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-from .errors import DmshError, GeometryError
+from .errors import DisplayMissing, DmshError, GeometryError, OptionError
 
 STEP_SUFFIXES = (".step", ".stp")
+
+
+def _one_line(exc: BaseException) -> str:
+    """The message of ``exc`` on one line; an ``OSError`` as ``reason: file``."""
+    if isinstance(exc, OSError) and exc.strerror:
+        names = [os.fsdecode(n) for n in (exc.filename, exc.filename2) if n is not None]
+        return f"{exc.strerror}: {' -> '.join(names)}" if names else exc.strerror
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _check_input(path: Path) -> None:
+    """Refuse an input that is missing, a folder, not a regular file, or unreadable.
+
+    Raises:
+        GeometryError: saying which.
+    """
+    if not path.exists():
+        raise GeometryError(f"no such file: {path}")
+    if path.is_dir():
+        raise GeometryError(f"{path} is a folder, not a file")
+    if not path.is_file():  # a FIFO or a device: reading it could block for ever
+        raise GeometryError(f"{path} is not a regular file")
+    try:
+        with open(path, "rb") as fh:
+            fh.read(1)
+    except OSError as exc:
+        raise GeometryError(f"cannot read {path}: {exc.strerror or exc}") from exc
+
+
+def _check_target(path: Path, option: str) -> None:
+    """Refuse, before any meshing, a target ``option`` cannot be written to: a folder, a path
+    under a regular file, a folder that takes no new file (tried with a probe file, removed at
+    once). Missing folders are fine: they are made when the file is written.
+
+    Raises:
+        OptionError: saying which.
+    """
+    if path.is_dir():
+        raise OptionError(f"{option} {path} is a folder")
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise OptionError(f"{option} {path}: {folder} is not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".dmsh_cad-probe.", dir=folder)
+    except OSError as exc:
+        raise OptionError(f"{option} {path}: cannot write into {folder}: {exc.strerror or exc}") from exc
+    os.close(fd)
+    os.unlink(probe)
+
+
+def _check_mesh_suffix(path: Path) -> None:
+    from .io import SUFFIXES
+
+    if SUFFIXES.get(path.suffix.lower()) is None:
+        raise OptionError(
+            f"-o {path.name!r}: the suffix picks the format; supported are "
+            + ", ".join(s for s, f in SUFFIXES.items() if f)
+        )
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    return a.resolve() == b.resolve()
+
+
+def _make_folders(folder: Path, made: list[Path]) -> None:
+    """``mkdir -p folder``, appending each folder made to ``made`` (outermost first)."""
+    missing = []
+    while not folder.exists() and folder != folder.parent:
+        missing.append(folder)
+        folder = folder.parent
+    for f in reversed(missing):
+        f.mkdir()
+        made.append(f)
+
+
+def _stage(target: Path, write: Callable[[str], None], made: list[Path]) -> str:
+    """Write a file through ``write(tmp)`` to a temporary name beside ``target``; the name."""
+    _make_folders(target.parent, made)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix, dir=target.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+    except BaseException as exc:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        if isinstance(exc, OSError) and exc.errno is not None and exc.strerror:
+            # the user knows the target, not the temporary name beside it
+            raise OSError(exc.errno, exc.strerror, str(target)) from exc
+        raise
+    return tmp
+
+
+def _write_outputs(mesh, output: Path | None, report: Path | None, report_text: str) -> None:
+    """Write the mesh and the report, each complete before either is renamed into place.
+
+    On a failure before the renames, the temporary files and the folders made for them are
+    removed and nothing the user had is touched. The one failure left after that, the report's
+    rename after the mesh's, keeps the new mesh (it is complete) and says so.
+    """
+    from .io import default_file_mode
+
+    def write_report(tmp: str) -> None:
+        with open(tmp, "w") as fh:
+            fh.write(report_text)
+        os.chmod(tmp, default_file_mode())  # mkstemp makes 0600; give the file the usual mode
+
+    made: list[Path] = []
+    staged: list[tuple[str, Path]] = []
+    try:
+        if output is not None:
+            staged.append((_stage(output, mesh.write, made), output))
+        if report is not None:
+            staged.append((_stage(report, write_report, made), report))
+        tmp, target = staged[0]
+        os.replace(tmp, target)
+        staged.pop(0)
+    except BaseException:
+        for tmp, _ in staged:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        for folder in reversed(made):
+            try:
+                folder.rmdir()
+            except OSError:
+                pass
+        raise
+    if staged:
+        tmp, target = staged[0]
+        try:
+            os.replace(tmp, target)
+        except BaseException as exc:
+            os.unlink(tmp)
+            if isinstance(exc, OSError):
+                raise DmshError(f"wrote the mesh {output}, but not the report: {_one_line(exc)}") from exc
+            raise
 
 
 def _load(path: Path, size: float | None, method: str, workers: int | None = None, bar=False, executor="process", decompose="auto"):
@@ -26,8 +167,6 @@ def _load(path: Path, size: float | None, method: str, workers: int | None = Non
     from .planar import mesh_polygon
 
     suffix = path.suffix.lower()
-    if not path.exists():
-        raise GeometryError(f"no such file: {path}")
     if suffix == ".json":
         outer, holes = read_domain(path)
         return mesh_polygon(outer, holes, size=size, method=method, decompose=decompose)
@@ -58,22 +197,31 @@ def _summary(mesh, seconds: float) -> str:
 
 def _cmd_mesh(args) -> int:
     t0 = time.perf_counter()
-    mesh = _load(Path(args.input), args.size, args.method, args.workers, bar=sys.stderr.isatty(), executor=args.executor, decompose=args.decompose)
+    path = Path(args.input)
+    output = Path(args.output) if args.output else None
+    report = Path(args.report) if args.report else None
+    # everything that can be refused is refused here, before any meshing
+    _check_input(path)
+    if args.workers is not None and args.workers < 1:
+        raise OptionError(f"--workers must be 1 or more, got {args.workers}")
+    if output is not None:
+        _check_mesh_suffix(output)
+        _check_target(output, "-o")
+    if report is not None:
+        _check_target(report, "--report")
+        for other, what in ((path, "input"), (output, "mesh")):
+            if other is not None and _same_file(report, other):
+                raise OptionError(f"--report {report} would overwrite the {what}")
+    mesh = _load(path, args.size, args.method, args.workers, bar=sys.stderr.isatty(), executor=args.executor, decompose=args.decompose)
     mesh.validate()
     seconds = time.perf_counter() - t0
-    if args.output:
-        mesh.write(args.output)
-    print(_summary(mesh, seconds))
-    if args.report:
+    report_text = ""
+    if report is not None:
         rep = {"quality": mesh.quality(), "info": mesh.info, "seconds": seconds}
-        target = Path(args.report)
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent or ".")
-        with os.fdopen(fd, "w") as fh:
-            json.dump(rep, fh, indent=2, default=float)
-        from .io import default_file_mode
-
-        os.chmod(tmp, default_file_mode())
-        os.replace(tmp, target)
+        report_text = json.dumps(rep, indent=2, default=float)
+    if output is not None or report is not None:
+        _write_outputs(mesh, output, report, report_text)
+    print(_summary(mesh, seconds))
     return 0
 
 
@@ -115,14 +263,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _cmd_view(args) -> int:
     from .io import SUFFIXES, read
-    from .viz import show
+    from .viz import SCREENSHOT_SUFFIXES, show, window_unavailable
 
     path = Path(args.input)
+    _check_input(path)
+    if args.screenshot:
+        shot = Path(args.screenshot)
+        if shot.suffix.lower() not in SCREENSHOT_SUFFIXES:
+            raise OptionError(
+                f"--screenshot {shot.name!r}: the suffix picks the format; supported are "
+                + ", ".join(SCREENSHOT_SUFFIXES)
+            )
+        _check_target(shot, "--screenshot")
+    elif reason := window_unavailable():
+        raise DisplayMissing(f"{reason}: use --screenshot FILE.png to render off-screen")
     if path.suffix.lower() in SUFFIXES:
         mesh = read(path)
     else:
         mesh = _load(path, args.size, "auto")
-    show(mesh, color=args.color, screenshot=args.screenshot)
+    show(mesh, color=args.color, screenshot=args.screenshot, title=f"dmsh_cad view {path.name}")
     if args.screenshot:
         print(f"wrote {args.screenshot}")
     return 0
@@ -132,6 +291,7 @@ def _cmd_info(args) -> int:
     import occ_bridge as ob
 
     path = Path(args.input)
+    _check_input(path)
     try:
         model = ob.extract_model(ob.load_step(path))
     except ob.OccError as exc:
@@ -161,8 +321,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except DmshError as exc:
-        print(f"dmsh_cad: error: {exc}", file=sys.stderr)
+    except (DmshError, OSError) as exc:
+        print(f"dmsh_cad: error: {_one_line(exc)}", file=sys.stderr)
         return 2
 
 

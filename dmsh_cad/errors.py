@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["DmshError", "GeometryError", "MeshingError", "DependencyMissing", "OptionError"]
+__all__ = ["DmshError", "GeometryError", "MeshingError", "DependencyMissing", "OptionError", "DisplayMissing"]
 
 
 class DmshError(Exception):
@@ -23,3 +23,7 @@ class DependencyMissing(DmshError, ImportError):
 
 class OptionError(DmshError, ValueError):
     """An argument has a value the function does not accept (unknown method, size <= 0)."""
+
+
+class DisplayMissing(DmshError, RuntimeError):
+    """A window was asked for where there is no display; render off-screen instead."""

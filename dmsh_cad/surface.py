@@ -10,9 +10,12 @@ node ids; :mod:`dmsh_cad.sampling`) -> frames (each face into planar blocks, or 
 
 from __future__ import annotations
 
+import math
+import numbers
 import time
 from collections.abc import Callable
 from os import PathLike
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -220,6 +223,23 @@ def _run_with_progress(model, size, method, workers, progress, executor, decompo
     return mesh_model(model, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=progress or None)
 
 
+def _check_size_and_workers(size: Any, workers: Any) -> None:
+    """Refuse, before anything is loaded, a ``size`` that is not a finite number > 0 and
+    ``workers`` that is not a whole number >= 1 (``None`` is the default of both).
+
+    Raises:
+        OptionError: naming the argument and the value given.
+    """
+    if size is not None and (
+        isinstance(size, bool) or not isinstance(size, numbers.Real) or not (math.isfinite(size) and size > 0)
+    ):
+        raise OptionError(f"size must be a positive number, got {size!r}")
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1
+    ):
+        raise OptionError(f"workers must be a whole number >= 1, got {workers!r}")
+
+
 def mesh_shape(
     obj: Any,
     size: float | None = None,
@@ -234,7 +254,11 @@ def mesh_shape(
 
     ``progress=True`` shows a tqdm bar; a callable is called as ``progress(done, total)``;
     ``decompose`` and the rest as in :func:`mesh_model`.
+
+    Raises:
+        OptionError: ``size`` not a number > 0, ``workers`` not a whole number >= 1.
     """
+    _check_size_and_workers(size, workers)
     return _load_and_mesh(lambda: ob.load_shape(obj), size, method, workers, progress, executor, decompose)
 
 
@@ -253,5 +277,16 @@ def mesh_step(
     Returns a :class:`QuadMesh` with ``face_ids`` (the CAD face of each quad, in
     ``TopExp.MapShapes`` order) and ``info`` (per block: face, how it was made, method,
     quads, quality, time; per stage timings). Options as in :func:`mesh_model`.
+
+    Raises:
+        OptionError: ``path`` not a path, ``size`` not a number > 0, ``workers`` not a whole
+            number >= 1.
+        GeometryError: ``path`` missing, a folder, or not a STEP file.
+        OSError: ``path`` cannot be read.
     """
+    if not isinstance(path, (str, PathLike)):
+        raise OptionError(f"path must be a str or os.PathLike, got {type(path).__name__}")
+    _check_size_and_workers(size, workers)
+    if Path(path).is_dir():
+        raise GeometryError(f"{path} is a folder, not a STEP file")
     return _load_and_mesh(lambda: ob.load_step(path), size, method, workers, progress, executor, decompose)

@@ -1,25 +1,103 @@
-"""PyVista view of a quad mesh, coloured by scaled Jacobian or by CAD face."""
+"""PyVista view of a quad mesh, coloured by scaled Jacobian or by CAD face.
+
+A window opens on the platform's own OpenGL window (X on Linux), where there is a display (on
+X11: ``DISPLAY`` set and a server answering there; else :class:`DisplayMissing`).
+Off-screen rendering (screenshots) uses EGL on Linux, which needs no display at all.
+"""
 
 from __future__ import annotations
 
 import os
+import re
+import socket
+import sys
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
-from .errors import DependencyMissing
+from .errors import DependencyMissing, DisplayMissing, OptionError
 from .mesh import QuadMesh
 
-__all__ = ["to_pyvista", "show"]
+__all__ = ["to_pyvista", "show", "window_unavailable", "SCREENSHOT_SUFFIXES"]
+
+#: screenshot suffix -> Pillow format
+SCREENSHOT_SUFFIXES = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".bmp": "BMP", ".tif": "TIFF", ".tiff": "TIFF"}
+
+#: VTK reads this when a render window is made, to pick its class
+_VTK_WINDOW = "VTK_DEFAULT_OPENGL_WINDOW"
+#: render windows that cannot show anything on a screen
+_OFF_SCREEN_WINDOWS = ("vtkEGLRenderWindow", "vtkOSOpenGLRenderWindow")
 
 
 def _pv():
-    os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
     try:
         import pyvista as pv
     except ImportError as exc:  # pragma: no cover - pyvista is a runtime dependency
         raise DependencyMissing("viewing needs pyvista: pip install pyvista") from exc
     return pv
+
+
+def window_unavailable() -> str | None:
+    """Why no window can be opened here, or None where one can: always on Windows and macOS;
+    elsewhere (X11) where ``DISPLAY`` is set and an X server answers on it."""
+    if sys.platform in ("win32", "darwin"):
+        return None
+    display = os.environ.get("DISPLAY", "")
+    if not display:
+        return "no display to open a window on (DISPLAY is not set)"
+    if not _x_server_answers(display):
+        return f"no display to open a window on (no X server answers on DISPLAY={display})"
+    return None
+
+
+def _x_server_answers(display: str, timeout: float = 2.0) -> bool:
+    """Whether something accepts a connection where X clients would connect for ``display``
+    (``[host]:number[.screen]``: a local socket, or TCP port 6000 + number); True for a form
+    not understood here, so that VTK is left to try."""
+    m = re.fullmatch(r"(?P<host>[^:]*):(?P<num>\d+)(\.\d+)?", display)
+    if m is None:
+        return True
+    host, num = m["host"], int(m["num"])
+    if host in ("", "unix"):
+        path = f"/tmp/.X11-unix/X{num}"
+        addresses = [path, "\0" + path] if sys.platform.startswith("linux") else [path]
+        for address in addresses:  # the socket file, then Linux's abstract socket of that name
+            with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+                s.settimeout(timeout)
+                try:
+                    s.connect(address)
+                    return True
+                except OSError:
+                    pass
+        if host == "unix":
+            return False
+        host = "localhost"
+    try:
+        socket.create_connection((host, 6000 + num), timeout=timeout).close()
+        return True
+    except OSError:
+        return False
+
+
+@contextmanager
+def _render_window_class(off_screen: bool) -> Iterator[None]:
+    """While a plotter is made: EGL off-screen on Linux (unless ``VTK_DEFAULT_OPENGL_WINDOW``
+    names another class); for a window, no off-screen-only class, so that VTK opens a real one."""
+    old = os.environ.get(_VTK_WINDOW)
+    if off_screen and sys.platform.startswith("linux"):
+        os.environ.setdefault(_VTK_WINDOW, "vtkEGLRenderWindow")
+    elif not off_screen and old in _OFF_SCREEN_WINDOWS:
+        del os.environ[_VTK_WINDOW]
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop(_VTK_WINDOW, None)
+        else:
+            os.environ[_VTK_WINDOW] = old
 
 
 def to_pyvista(mesh: QuadMesh):
@@ -32,12 +110,52 @@ def to_pyvista(mesh: QuadMesh):
     return poly
 
 
-def show(mesh: QuadMesh, *, color: str = "quality", screenshot: str | os.PathLike | None = None) -> None:
-    """Open a window (or render off-screen to ``screenshot``) showing the quads with edges."""
+def _save_image(image: np.ndarray, target: Path) -> None:
+    """Write an ``(h, w, 3) uint8`` image to ``target`` through a temporary file beside it."""
+    from PIL import Image
+
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix, dir=target.parent)
+    os.close(fd)
+    try:
+        Image.fromarray(image).save(tmp, format=SCREENSHOT_SUFFIXES[target.suffix.lower()])
+        from .io import default_file_mode
+
+        os.chmod(tmp, default_file_mode())
+        os.replace(tmp, target)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def show(
+    mesh: QuadMesh,
+    *,
+    color: str = "quality",
+    screenshot: str | os.PathLike | None = None,
+    title: str = "dmsh_cad",
+) -> None:
+    """Open a window showing the quads with edges (blocks until it is closed), or render
+    off-screen to ``screenshot`` (a ``.png``, ``.jpg``, ``.bmp`` or ``.tif``, written whole or
+    not at all).
+
+    Raises:
+        DisplayMissing: a window is asked for and there is no display.
+        OptionError: a screenshot suffix not in :data:`SCREENSHOT_SUFFIXES`.
+    """
+    off = screenshot is not None
+    if off and Path(screenshot).suffix.lower() not in SCREENSHOT_SUFFIXES:
+        raise OptionError(
+            f"cannot write a screenshot to {Path(screenshot).name!r}: use "
+            + ", ".join(SCREENSHOT_SUFFIXES)
+        )
+    if not off and (reason := window_unavailable()):
+        raise DisplayMissing(f"{reason}: pass screenshot= to render off-screen")
     pv = _pv()
     poly = to_pyvista(mesh)
-    off = screenshot is not None
-    plotter = pv.Plotter(off_screen=off, window_size=(1200, 900))
+    with _render_window_class(off):
+        plotter = pv.Plotter(off_screen=off, window_size=(1200, 900), title=title)
     if color == "face":
         plotter.add_mesh(poly, scalars="face_id", show_edges=True, cmap="tab20", show_scalar_bar=False)
     else:
@@ -49,8 +167,10 @@ def show(mesh: QuadMesh, *, color: str = "quality", screenshot: str | os.PathLik
     else:
         plotter.view_isometric()
     if off:
-        Path(screenshot).parent.mkdir(parents=True, exist_ok=True)
-        plotter.screenshot(str(screenshot))
-        plotter.close()
-    else:  # pragma: no cover - needs a display
-        plotter.show()
+        try:
+            image = plotter.screenshot(None, return_img=True)
+        finally:
+            plotter.close()
+        _save_image(np.asarray(image), Path(screenshot))
+    else:
+        plotter.show(title=title)
