@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DisplayMissing, DmshError, GeometryError, OptionError
+from .limits import MAX_QUADS
 
 STEP_SUFFIXES = (".step", ".stp")
 
@@ -162,18 +163,18 @@ def _write_outputs(mesh, output: Path | None, report: Path | None, report_text: 
             raise
 
 
-def _load(path: Path, size: float | None, method: str, workers: int | None = None, bar=False, executor="process", decompose="auto"):
+def _load(path: Path, size: float | None, method: str, workers: int | None = None, bar=False, executor="process", decompose="auto", max_quads=MAX_QUADS):
     from .io import read_domain
     from .planar import mesh_polygon
 
     suffix = path.suffix.lower()
     if suffix == ".json":
         outer, holes = read_domain(path)
-        return mesh_polygon(outer, holes, size=size, method=method, decompose=decompose)
+        return mesh_polygon(outer, holes, size=size, method=method, decompose=decompose, max_quads=max_quads)
     if suffix in STEP_SUFFIXES:
         from .surface import mesh_step
 
-        return mesh_step(path, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=bar)
+        return mesh_step(path, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=bar, max_quads=max_quads)
     raise GeometryError(
         f"unsupported input {path.name!r}: expected a STEP file (.step, .stp) or a .json 2D domain"
     )
@@ -187,6 +188,8 @@ def _summary(mesh, seconds: float) -> str:
     bound = mesh.info.get("quality_bound", 1.0)
     # a sharp CAD corner caps the minimum: say so where it matters
     limit = f"(sharpest CAD corner allows {bound:.3f})  " if bound < 0.3 else ""
+    if clamp := mesh.info.get("size_clamped"):
+        limit += f"(size {clamp['asked']:g} is larger than the part: used {clamp['used']:g})  "
     return (
         f"{faces}nodes {len(mesh.points)}  quads {q['quads']}  "
         f"scaled Jacobian min {q['min']:.3f} mean {q['mean']:.3f}  {limit}"
@@ -204,6 +207,8 @@ def _cmd_mesh(args) -> int:
     _check_input(path)
     if args.workers is not None and args.workers < 1:
         raise OptionError(f"--workers must be 1 or more, got {args.workers}")
+    if args.max_quads < 0:
+        raise OptionError(f"--max-quads must be 0 (no limit) or more, got {args.max_quads}")
     if output is not None:
         _check_mesh_suffix(output)
         _check_target(output, "-o")
@@ -212,7 +217,8 @@ def _cmd_mesh(args) -> int:
         for other, what in ((path, "input"), (output, "mesh")):
             if other is not None and _same_file(report, other):
                 raise OptionError(f"--report {report} would overwrite the {what}")
-    mesh = _load(path, args.size, args.method, args.workers, bar=sys.stderr.isatty(), executor=args.executor, decompose=args.decompose)
+    max_quads = None if args.max_quads == 0 else args.max_quads
+    mesh = _load(path, args.size, args.method, args.workers, bar=sys.stderr.isatty(), executor=args.executor, decompose=args.decompose, max_quads=max_quads)
     mesh.validate()
     seconds = time.perf_counter() - t0
     report_text = ""
@@ -240,6 +246,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--method", default="auto", choices=METHOD_NAMES
     )
     m.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    m.add_argument(
+        "--max-quads", type=int, default=MAX_QUADS,
+        help=f"refuse a size that would make more than about this many quads (default {MAX_QUADS:,}; 0: no limit)",
+    )
     m.add_argument(
         "--executor", default="process", choices=sorted(EXECUTORS), help="where blocks are meshed"
     )

@@ -22,6 +22,7 @@ from agents.geometry.loops import edge_lengths, loop_defects, resample_loop, sig
 
 from .errors import GeometryError, MeshingError, OptionError
 from .fallback import mesh_region
+from .limits import MAX_QUADS, check_max_quads, check_quads
 from .mesh import QuadMesh
 
 __all__ = ["mesh_polygon", "prepare_region", "run_methods", "run_methods_many", "Method", "METHODS"]
@@ -337,6 +338,16 @@ def _run(name: str, points, loops, **extra):
     return fn(points, loops, **extra)
 
 
+def _quads_at(outer, holes, spacing: float) -> int:
+    """About how many quads of edge ``spacing`` cover the region (its area over spacing^2); 0
+    for input that is not loops of points (:func:`prepare_region` says what is wrong)."""
+    try:
+        area = abs(signed_area(np.asarray(outer, dtype=float))) - sum(abs(signed_area(np.asarray(h, dtype=float))) for h in holes)
+    except (TypeError, ValueError, IndexError):
+        return 0
+    return int(round(max(area, 0.0) / spacing**2))
+
+
 def mesh_polygon(
     outer,
     holes: Sequence = (),
@@ -345,6 +356,7 @@ def mesh_polygon(
     method: Method = "auto",
     seed: int = 0,
     decompose: str = "auto",
+    max_quads: int | None = MAX_QUADS,
 ) -> QuadMesh:
     """All-quad mesh of a planar region.
 
@@ -364,6 +376,9 @@ def mesh_polygon(
             (:func:`dmsh_cad.planar_layout.mesh_decomposed`; "auto" keeps the region whole
             where that is better); ``"none"`` meshes the region as one block. A single named
             method always meshes it as one block.
+        max_quads: refuse a region that would get more than about this many quads (its area
+            over the square of the size, or of the given boundary's mean spacing), before it
+            is resampled or meshed (None: no limit).
 
     Returns:
         A :class:`QuadMesh` whose first nodes are the boundary nodes (outer loop then holes, in
@@ -372,7 +387,7 @@ def mesh_polygon(
     Raises:
         GeometryError: the region is invalid (see :func:`prepare_region`).
         MeshingError: the method asked for could not mesh the region.
-        OptionError: unknown method or decompose, or bad size.
+        OptionError: unknown method or decompose, bad size, or more than ``max_quads``.
     """
     from .layout import DECOMPOSE_NAMES  # the integer program's scipy: loaded on first use
 
@@ -380,8 +395,14 @@ def mesh_polygon(
         raise OptionError(f"unknown method {method!r}: use {', '.join(METHOD_NAMES)}")
     if decompose not in DECOMPOSE_NAMES:
         raise OptionError(f"unknown decompose {decompose!r}: use {', '.join(DECOMPOSE_NAMES)}")
+    check_max_quads(max_quads)
     t0 = time.perf_counter()
+    if size is not None and np.isfinite(size) and size > 0:  # before resampling: it could be huge
+        check_quads(_quads_at(outer, holes, float(size)), max_quads)
     points, loops = prepare_region(outer, holes, size)
+    if size is None:
+        spacing = sum(float(np.linalg.norm(np.roll(points[lp], -1, 0) - points[lp], axis=1).sum()) for lp in loops) / len(points)
+        check_quads(_quads_at(points[loops[0]], [points[h] for h in loops[1:]], spacing), max_quads)
     order = [m for m in AUTO_ORDER if m in METHODS] if method == "auto" else [method]
     if method == "auto" and decompose != "none":
         from .planar_layout import mesh_decomposed

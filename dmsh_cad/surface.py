@@ -28,6 +28,7 @@ from .executors import get_executor
 from .faces import FacePlan, plan_face, wrap_occ
 from .layout import DECOMPOSE_NAMES, Decompose, apply_layout, fine_fractions, plan_layout
 from .lift import keep_better_whole, lift_blocks, lift_fan
+from .limits import MAX_QUADS, check_max_quads, check_quads
 from .mesh import QuadMesh
 from .meshing import mesh_blocks
 from .parity import fix_parity
@@ -64,19 +65,39 @@ def method_order(method: str) -> list[str]:
     return order
 
 
-def size_field_counts(model: ob.BRepModel, size: float, counts: np.ndarray | None = None):
+def size_field_counts(model: ob.BRepModel, size: float, counts: np.ndarray | None = None, max_quads: int | None = None):
     """``(counts, spacing)`` the size field asks for (or the given counts, each wire made long
-    enough), before parity: the graded edges' spacing with them."""
+    enough), before parity: the graded edges' spacing with them. OptionError where they would
+    make more than ``max_quads`` quads (:func:`estimate_quads`), before any sampling."""
     if counts is None:
-        return edge_segments(model, size, return_spacing=True)
-    return wire_minimum(model, counts), {}
+        n, spacing = edge_segments(model, size, return_spacing=True)
+    else:
+        n, spacing = wire_minimum(model, counts), {}
+    check_quads(estimate_quads(model, n), max_quads)
+    return n, spacing
 
 
-def segment_counts(model: ob.BRepModel, size: float, counts: np.ndarray | None = None):
+def estimate_quads(model: ob.BRepModel, counts: np.ndarray) -> int:
+    """About how many quads the segment ``counts`` make: per face its area over the square of
+    its boundary's mean segment length (exact for a square grid), summed."""
+    total = 0.0
+    for f in model.faces:
+        segs = length = 0.0
+        for w in f.wires:
+            for ei, _ in w:
+                if not model.edges[ei].degenerate:
+                    segs += float(counts[ei])
+                    length += model.edges[ei].length
+        if segs > 0 and length > 0:
+            total += f.area / (length / segs) ** 2
+    return int(round(total))
+
+
+def segment_counts(model: ob.BRepModel, size: float, counts: np.ndarray | None = None, max_quads: int | None = None):
     """The sizing stage without decomposition: ``(counts, spacing)``: segments per edge with
     every face's total even (strip faces' long sides matched node for node), and the graded
     edges' spacing."""
-    n0, spacing = size_field_counts(model, size, counts)
+    n0, spacing = size_field_counts(model, size, counts, max_quads)
     n = fix_parity(model, n0)
     n, matched = match_strip_sides(model, n)
     if matched:
@@ -86,10 +107,10 @@ def segment_counts(model: ob.BRepModel, size: float, counts: np.ndarray | None =
     return n, spacing
 
 
-def laid_out(model: ob.BRepModel, size: float, counts, decompose: str, lap):
+def laid_out(model: ob.BRepModel, size: float, counts, decompose: str, lap, max_quads: int | None = None):
     """Sizing, a fine sampling, frames, decompose and intervals, then the final sampling and
     frames with the cuts applied: ``(sampling, plans, xyz, layout)`` (:mod:`dmsh_cad.layout`)."""
-    n0, spacing = size_field_counts(model, size, counts)
+    n0, spacing = size_field_counts(model, size, counts, max_quads)
     lap("sizing")
     fine = sample_edges(model, n0, spacing)
     fine_plans, _ = plan_faces(model, fine, size, check_parity=False)
@@ -136,6 +157,7 @@ def mesh_model(
     decompose: Decompose = "auto",
     progress: Callable[[int, int], None] | None = None,
     counts: np.ndarray | None = None,
+    max_quads: int | None = MAX_QUADS,
 ) -> QuadMesh:
     """Mesh every face of an extracted model into one conforming all-quad mesh.
 
@@ -153,6 +175,11 @@ def mesh_model(
         progress: called as ``progress(done, total)`` after each chunk of blocks.
         counts: segment count per edge to start from instead of :func:`edge_segments`
             (parity is still fixed).
+        max_quads: refuse (OptionError, naming the estimate) a size or counts that would make
+            more than about this many quads, before any sampling or meshing (None: no limit).
+
+    A size above the model's bounding-box diagonal is clamped to it
+    (``info["size_clamped"]``: the size asked for and the size used).
     """
     order = method_order(method)
     get_executor(executor)
@@ -162,16 +189,22 @@ def mesh_model(
     size = default_size(model) if size is None else size
     if not (np.isfinite(size) and size > 0):
         raise OptionError(f"size must be a positive number, got {size!r}")
+    check_max_quads(max_quads)
+    if size > model.diagonal:
+        # coarser than the part itself: meshes fold or fail (the bracket at 2.5x its diagonal);
+        # the coarsest size that is still a mesh of the part is its diagonal
+        mesh_info["size_clamped"] = {"asked": float(size), "used": float(model.diagonal)}
+        size = model.diagonal
     lap = Laps()
     if decompose == "none":
-        n, spacing = segment_counts(model, size, counts)
+        n, spacing = segment_counts(model, size, counts, max_quads)
         lap("sizing+parity")
         sampling = sample_edges(model, n, spacing)
         lap("sampling")
         plans, xyz = plan_faces(model, sampling, size)
         lap("frames")
     else:
-        sampling, plans, xyz, layout = laid_out(model, size, counts, decompose, lap)
+        sampling, plans, xyz, layout = laid_out(model, size, counts, decompose, lap, max_quads)
         mesh_info.update(intervals_seconds=layout.seconds, cuts=len(layout.cuts))
     blocks = [b for p in plans for b in p.blocks]
     results = mesh_blocks(blocks, order, workers=workers, executor=executor, progress=progress)
@@ -197,18 +230,18 @@ def mesh_model(
     return mesh
 
 
-def _load_and_mesh(load, size, method, workers, progress, executor="process", decompose="auto") -> QuadMesh:
+def _load_and_mesh(load, size, method, workers, progress, executor="process", decompose="auto", max_quads=MAX_QUADS) -> QuadMesh:
     """Load a shape (``load()`` -> TopoDS_Shape), extract it and mesh it; the load time goes
     into ``info["timings"]``."""
     t = time.perf_counter()
     model = wrap_occ(lambda: ob.extract_model(load()))
     t_load = time.perf_counter() - t
-    mesh = _run_with_progress(model, size, method, workers, progress, executor, decompose)
+    mesh = _run_with_progress(model, size, method, workers, progress, executor, decompose, max_quads)
     mesh.info["timings"] = {"load": t_load, **mesh.info["timings"]}
     return mesh
 
 
-def _run_with_progress(model, size, method, workers, progress, executor, decompose) -> QuadMesh:
+def _run_with_progress(model, size, method, workers, progress, executor, decompose, max_quads=MAX_QUADS) -> QuadMesh:
     if progress is True:
         from tqdm import tqdm
 
@@ -219,8 +252,8 @@ def _run_with_progress(model, size, method, workers, progress, executor, decompo
                 bar.n = done
                 bar.refresh()
 
-            return mesh_model(model, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=tick)
-    return mesh_model(model, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=progress or None)
+            return mesh_model(model, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=tick, max_quads=max_quads)
+    return mesh_model(model, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=progress or None, max_quads=max_quads)
 
 
 def _check_size_and_workers(size: Any, workers: Any) -> None:
@@ -249,17 +282,20 @@ def mesh_shape(
     executor: str = "process",
     decompose: Decompose = "auto",
     progress: bool | Callable[[int, int], None] = False,
+    max_quads: int | None = MAX_QUADS,
 ) -> QuadMesh:
     """All-quad surface mesh of a CadQuery Workplane/Shape, a build123d shape or a TopoDS_Shape.
 
     ``progress=True`` shows a tqdm bar; a callable is called as ``progress(done, total)``;
-    ``decompose`` and the rest as in :func:`mesh_model`.
+    ``decompose``, ``max_quads`` and the rest as in :func:`mesh_model`.
 
     Raises:
-        OptionError: ``size`` not a number > 0, ``workers`` not a whole number >= 1.
+        OptionError: ``size`` not a number > 0, ``workers`` not a whole number >= 1, or a
+            size that would make more than ``max_quads`` quads.
     """
     _check_size_and_workers(size, workers)
-    return _load_and_mesh(lambda: ob.load_shape(obj), size, method, workers, progress, executor, decompose)
+    check_max_quads(max_quads)
+    return _load_and_mesh(lambda: ob.load_shape(obj), size, method, workers, progress, executor, decompose, max_quads)
 
 
 def mesh_step(
@@ -271,6 +307,7 @@ def mesh_step(
     executor: str = "process",
     decompose: Decompose = "auto",
     progress: bool | Callable[[int, int], None] = False,
+    max_quads: int | None = MAX_QUADS,
 ) -> QuadMesh:
     """All-quad surface mesh of every face of a STEP file.
 
@@ -280,13 +317,14 @@ def mesh_step(
 
     Raises:
         OptionError: ``path`` not a path, ``size`` not a number > 0, ``workers`` not a whole
-            number >= 1.
+            number >= 1, or a size that would make more than ``max_quads`` quads.
         GeometryError: ``path`` missing, a folder, or not a STEP file.
         OSError: ``path`` cannot be read.
     """
     if not isinstance(path, (str, PathLike)):
         raise OptionError(f"path must be a str or os.PathLike, got {type(path).__name__}")
     _check_size_and_workers(size, workers)
+    check_max_quads(max_quads)
     if Path(path).is_dir():
         raise GeometryError(f"{path} is a folder, not a STEP file")
-    return _load_and_mesh(lambda: ob.load_step(path), size, method, workers, progress, executor, decompose)
+    return _load_and_mesh(lambda: ob.load_step(path), size, method, workers, progress, executor, decompose, max_quads)
