@@ -4,7 +4,9 @@ Every :class:`DmshError` (bad input, bad option, unmeshable region) and every ``
 file that cannot be read or written) ends the program with exit code 2 and a single line on
 stderr. Inputs and targets are checked before any meshing; the mesh and the report are written
 to temporary files beside their targets and renamed into place only when both are complete, so
-nothing half-written is left on disk.
+nothing half-written is left on disk. An interrupt (SIGINT, Ctrl-C) ends it with exit code 130
+and SIGTERM with 143, each with one line; both unwind like an exception, so the worker processes
+are stopped and the temporary files removed on the way out.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 import tempfile
 import time
@@ -326,14 +329,54 @@ def _cmd_info(args) -> int:
     return 0
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the program is, like an interrupt, so that the same clean-up runs
+    (worker processes stopped, temporary files removed)."""
+
+
+#: exit codes of a run stopped by a signal: 128 + the signal's number, as a shell reports it
+EXIT_INTERRUPTED = 128 + signal.SIGINT
+EXIT_TERMINATED = 128 + signal.SIGTERM
+
+
+def _raise_terminated(signum, frame) -> None:
+    raise Terminated()
+
+
+def _interrupt_in(exc: BaseException) -> KeyboardInterrupt | None:
+    """The interrupt ``exc`` is, or was raised from or while handling (an extension module
+    interrupted in its import says ``ImportError: initialization failed``); None if none."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
+        installed = True
+    except ValueError:  # not the main thread: signals are the caller's business
+        installed = False
+    try:
         return args.func(args)
-    except (DmshError, OSError) as exc:
-        print(f"dmsh_cad: error: {_one_line(exc)}", file=sys.stderr)
-        return 2
+    except BaseException as exc:
+        if (stop := _interrupt_in(exc)) is not None:
+            terminated = isinstance(stop, Terminated)
+            print(f"dmsh_cad: {'terminated' if terminated else 'interrupted'}", file=sys.stderr)
+            return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+        if isinstance(exc, (DmshError, OSError)):
+            print(f"dmsh_cad: error: {_one_line(exc)}", file=sys.stderr)
+            return 2
+        raise
+    finally:
+        if installed:  # previous None: a handler set outside Python; the default is nearest
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
 if __name__ == "__main__":

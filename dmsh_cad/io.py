@@ -108,14 +108,15 @@ def write(mesh: QuadMesh, path: str | PathLike, **kwargs: Any) -> None:
             m.write(tmp, **kwargs)
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
-    os.close(fd)
-    try:
+    tmp = None
+    try:  # from the temporary file's making on: an interrupt (SIGINT, a CLI's SIGTERM) removes it
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
+        os.close(fd)
         dump(tmp)
         os.chmod(tmp, default_file_mode())  # mkstemp makes 0600; give the file the usual mode
         os.replace(tmp, path)
     except BaseException:
-        if os.path.exists(tmp):
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
         raise
 
