@@ -35,7 +35,7 @@ from .faces import FacePlan
 from .intervals import IntervalProblem, assign_intervals
 from .parity import counted_edges
 from .sampling import EdgeSampling
-from .sizing import node_fractions
+from .sizing import node_fractions, sheet_edge, strip_of
 from .submap import eligible_types
 from .unionfind import UnionFind
 
@@ -383,11 +383,19 @@ def _solve(model, plans, fine: EdgeSampling, size: float, decomposition: str, at
     breaks: list[set[int]] = [{0, int(fine.counts[e])} for e in range(E)]
     cuts: list = []
     faces: dict[int, list[SubBlock]] = {}
-    for f, plan in enumerate(plans):
-        b, can_cut = layout_block(model, plan)
-        if b is not None:
-            how = decomposition if can_cut and keep.get(f, True) else "none"
-            faces[f] = decompose_block(b, size, how, cuts, fine.counts, keep.get(f))
+    sheets, whole = sheet_sides(model, size), set()
+    for _ in range(4):  # faces only ever go to whole: this ends
+        cuts.clear()
+        faces.clear()
+        for f, plan in enumerate(plans):
+            b, can_cut = layout_block(model, plan)
+            if b is not None:
+                how = decomposition if can_cut and keep.get(f, True) and f not in whole else "none"
+                faces[f] = decompose_block(b, size, how, cuts, fine.counts, keep.get(f))
+        misaligned = _misaligned(sheets, faces, cuts, fine) - whole
+        if not misaligned:
+            break
+        whole |= misaligned
     for subs in faces.values():
         for sb in subs:
             for e, j in sb.types:
@@ -446,6 +454,44 @@ def strip_sides(faces: dict, walks: dict, br: dict) -> list[tuple[int, int]]:
             if min(n[a], n[a + 2]) >= STRIP_RATIO * max(n[a + 1], n[(a + 3) % 4]):
                 out.append((edges[a], edges[a + 2]))
     return out
+
+
+def sheet_sides(model: ob.BRepModel, size: float) -> list[tuple[int, int, float]]:
+    """``(side a, side b, width)`` of every sheet edge (:func:`dmsh_cad.sizing.sheet_edge`):
+    its two long sides, which the sizing did not refine by the strip's width, so that a
+    one-row mapped grid crosses it; that needs their nodes to face each other."""
+    out = []
+    for f in model.faces:
+        if sheet_edge(model, f, size):
+            wire, _, _, width, chains = strip_of(model, f, seams=True)
+            out.append((int(wire[chains[0][0]]), int(wire[chains[1][0]]), float(width)))
+    return out
+
+
+def _misaligned(sheets, faces: dict, cuts: list, fine: EdgeSampling) -> set[int]:
+    """The faces whose cuts or corners break a sheet edge's long side where the other side is
+    not broken too (within three widths): cut, they would skew every quad across the strip
+    (both faces of a plate cut alike break both sides alike, and may keep their cuts)."""
+    by_edge: dict[int, list[tuple[int, int]]] = {}  # edge -> (fine node, face) of its breaks
+    for f, subs in faces.items():
+        for sb in subs:
+            for e, j in sb.types:
+                if e != "v":
+                    by_edge.setdefault(e, []).append((int(j), f))
+    for f, ka, kb, _ in cuts:
+        for e, j in (ka, kb):
+            if e != "v":
+                by_edge.setdefault(e, []).append((int(j), f))
+    bad: set[int] = set()
+    for a, b, width in sheets:
+        for this, other in ((a, b), (b, a)):
+            here = [(j, f) for j, f in by_edge.get(this, []) if 0 < j < fine.counts[this]]
+            there = [fine.xyz[fine.node_id((other, j))] for j, _ in by_edge.get(other, []) if 0 < j < fine.counts[other]]
+            for j, f in here:
+                p = fine.xyz[fine.node_id((this, j))]
+                if not there or min(float(np.linalg.norm(p - q)) for q in there) > 3.0 * width:
+                    bad.add(f)
+    return bad
 
 
 def _pieces(br: dict, cuts: list, least: float):

@@ -26,15 +26,18 @@ def _edge_samples(model: BRepModel, size: float) -> dict[int, np.ndarray]:
     return pts
 
 
-def _thickness(model: BRepModel, pts: dict[int, np.ndarray]) -> dict[int, np.ndarray]:
+def _thickness(model: BRepModel, pts: dict[int, np.ndarray], size: float) -> dict[int, np.ndarray]:
     """Local thickness at each sample of each edge: the distance, within any face that uses the
-    edge, to the nearest edge of that face that shares no vertex with it (inf where none)."""
+    edge, to the nearest edge of that face that shares no vertex with it (inf where none).
+    Sheet edges (:func:`sheet_edge`) are left out: a mapped grid crosses one with a row of long
+    quads, so its width must not shrink its long sides (and every face those bound); the layout
+    keeps those sides aligned where cuts would skew them (:func:`dmsh_cad.layout.sheet_sides`)."""
     from scipy.spatial import cKDTree
 
     out = {e: np.full(len(p), np.inf) for e, p in pts.items()}
     for f in model.faces:
         es = sorted({ei for w in f.wires for ei, _ in w if ei in pts})
-        if len(es) < 2:
+        if len(es) < 2 or sheet_edge(model, f, size):
             continue
         P = np.concatenate([pts[e] for e in es])
         lab = np.concatenate([np.full(len(pts[e]), e) for e in es])
@@ -48,6 +51,55 @@ def _thickness(model: BRepModel, pts: dict[int, np.ndarray]) -> dict[int, np.nda
             ok = np.array([[o != e and not (v & set(model.edges[o].vertices)) for o in row] for row in other])
             out[e] = np.minimum(out[e], np.where(ok, d, np.inf).min(axis=1))
     return out
+
+
+def sheet_edge(model: BRepModel, f, size: float) -> bool:
+    """Whether face ``f`` is the edge face of a sheet: a strip (:func:`strip_of`) of four edges,
+    two long sides facing each other and two short ends, narrower than :data:`SHEET_WIDTH`
+    times ``size``, which a mapped grid crosses with one row of long quads. (A wider strip is
+    refined by its width as before: that costs at most 1 / (1.5 SHEET_WIDTH) times the nodes
+    along it, and keeps its quads near square.)"""
+    strip = strip_of(model, f, seams=True)
+    return strip is not None and len(strip[0]) == 4 and all(len(c) == 1 for c in strip[4]) and strip[3] < SHEET_WIDTH * size
+
+
+#: strips narrower than this share of the size are sheet edges (:func:`sheet_edge`)
+SHEET_WIDTH = 0.1
+
+
+def strip_of(model: BRepModel, f, *, seams: bool = False):
+    """A strip face: one wire whose edges, once its short edges (shorter than three times its
+    mean width ``w = area / (perimeter / 2)``) are taken out, form exactly two chains, the long
+    sides. Returns ``(wire, lengths, perimeter, width, chains)`` (chains as positions in
+    ``wire``, the wire's non-degenerate edges), or None. With ``seams``, a wire with a seam (a
+    band around a cylinder) may be one too."""
+    if len(f.wires) != 1:
+        return None
+    wire = [ei for ei, _ in f.wires[0] if not model.edges[ei].degenerate]
+    if len(wire) < 4 or (not seams and any(model.edges[ei].seam for ei in wire)):
+        return None
+    lengths = np.array([model.edges[ei].length for ei in wire])
+    perim = lengths.sum()
+    width = f.area / (0.5 * perim) if perim > 0 else 0.0
+    if width <= 0:
+        return None
+    long = lengths > 3.0 * width
+    if long.all() or not long.any():
+        return None
+    # rotate so the wire starts at a short edge, then split the long runs into chains
+    k0 = int(np.flatnonzero(~long)[0])
+    chains, cur = [], []
+    for k in [(k0 + j) % len(wire) for j in range(len(wire))]:
+        if long[k]:
+            cur.append(k)
+        elif cur:
+            chains.append(cur)
+            cur = []
+    if cur:
+        chains.append(cur)
+    if len(chains) != 2:
+        return None
+    return wire, lengths, perim, width, chains
 
 
 def _graded(model: BRepModel, pts: dict[int, np.ndarray], hs: dict[int, np.ndarray], grading: float):
@@ -98,7 +150,7 @@ def edge_segments(
     """
     min_size = size / 20.0 if min_size is None else min_size
     pts = _edge_samples(model, size)
-    thick = _thickness(model, pts)
+    thick = _thickness(model, pts, size)
     hs = {}
     for e in pts:
         ed = model.edges[e]
@@ -160,7 +212,7 @@ def wire_minimum(model: BRepModel, n: np.ndarray, least: int = 4) -> np.ndarray:
     return n
 
 
-def match_strip_sides(model: BRepModel, n: np.ndarray, *, width_factor: float = 2.0):
+def match_strip_sides(model: BRepModel, n: np.ndarray, *, width_factor: float = 2.0, size: float | None = None):
     """Matched node counts *and spacing* on the two long sides of thin strip faces (thread
     flanks, fillet bands), which a mapped grid one or two elements wide needs.
 
@@ -169,8 +221,10 @@ def match_strip_sides(model: BRepModel, n: np.ndarray, *, width_factor: float = 
     chains, the long sides, and ``w`` is below ``width_factor`` mean segment lengths. Both sides
     get the larger of their two counts, split over each side's edges in proportion to their
     lengths, so that node i of one side faces node i of the other, never fewer on an edge than it
-    had (a strip whose sides already agree is left alone; one that would need more than twice
-    its longer side too). That can change face parities
+    had (one that would need more than twice its longer side is left alone). A sheet edge
+    (:func:`sheet_edge` at ``size``) whose sides already agree keeps its counts, its sides
+    evenly spaced like the matched ones (graded nodes on one side only would skew every quad of
+    its one row). That can change face parities
     elsewhere: returns ``(counts, frozen edges)``, and the caller fixes parity again with the
     matched sides frozen (:func:`dmsh_cad.parity.fix_parity`). Repeated until no strip changes.
     """
@@ -179,37 +233,17 @@ def match_strip_sides(model: BRepModel, n: np.ndarray, *, width_factor: float = 
     for _ in range(10):
         changed = False
         for f in model.faces:
-            if len(f.wires) != 1:
+            strip = strip_of(model, f)
+            if strip is None:
                 continue
-            wire = [ei for ei, _ in f.wires[0] if not model.edges[ei].degenerate]
-            if len(wire) < 4 or any(model.edges[ei].seam for ei in wire):
-                continue
-            lengths = np.array([model.edges[ei].length for ei in wire])
-            perim = lengths.sum()
-            width = f.area / (0.5 * perim) if perim > 0 else 0.0
-            if width <= 0:
-                continue
-            long = lengths > 3.0 * width
-            if long.all() or not long.any():
-                continue
-            # rotate so the wire starts at a short edge, then split the long runs into chains
-            k0 = int(np.flatnonzero(~long)[0])
-            chains, cur = [], []
-            for k in [(k0 + j) % len(wire) for j in range(len(wire))]:
-                if long[k]:
-                    cur.append(k)
-                elif cur:
-                    chains.append(cur)
-                    cur = []
-            if cur:
-                chains.append(cur)
-            if len(chains) != 2:
-                continue
+            wire, lengths, perim, width, chains = strip
             seg = perim / max(int(sum(n[e] for e in wire)), 1)
             if width > width_factor * seg:
                 continue
             sides = [int(sum(n[wire[k]] for k in c)) for c in chains]
             if sides[0] == sides[1]:
+                if size is not None and sheet_edge(model, f, size):
+                    frozen.update(int(e) for e in wire)  # a sheet edge matched already: even too
                 continue
             # enough nodes that no edge of either side gets fewer segments than it has (at most
             # twice the longer side; beyond that the strip is left to the mesher)

@@ -99,7 +99,7 @@ def segment_counts(model: ob.BRepModel, size: float, counts: np.ndarray | None =
     edges' spacing."""
     n0, spacing = size_field_counts(model, size, counts, max_quads)
     n = fix_parity(model, n0)
-    n, matched = match_strip_sides(model, n)
+    n, matched = match_strip_sides(model, n, size=size)
     if matched:
         n = fix_parity(model, n, frozen=matched)
     for e in matched:  # a strip's sides are matched node for node: evenly spaced
@@ -115,7 +115,7 @@ def laid_out(model: ob.BRepModel, size: float, counts, decompose: str, lap, max_
     fine = sample_edges(model, n0, spacing)
     fine_plans, _ = plan_faces(model, fine, size, check_parity=False)
     lap("fine frames")
-    strips = match_strip_sides(model, n0)[::-1]
+    strips = match_strip_sides(model, n0, size=size)[::-1]
     layout = plan_layout(model, fine_plans, fine, size, decomposition=decompose, at_least=counts is not None, strips=strips)
     lap("decompose+intervals")
     f0 = fine_fractions(model, spacing, n0)
