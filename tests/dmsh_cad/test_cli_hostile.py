@@ -226,8 +226,8 @@ def test_interrupt_during_the_write_leaves_no_temporary_file(square, tmp_path, m
         raise KeyboardInterrupt
 
     monkeypatch.setattr(dmsh_cad.io, "write", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        cli.main(["mesh", str(square), "-o", str(tmp_path / "new" / "m.vtu"), "--report", str(tmp_path / "r.json")])
+    # the CLI turns the interrupt into exit code 130 (one line), after its clean-up
+    assert cli.main(["mesh", str(square), "-o", str(tmp_path / "new" / "m.vtu"), "--report", str(tmp_path / "r.json")]) == 130
     assert files(tmp_path) == ["square.json"]
 
 
