@@ -2,7 +2,12 @@
 
 Ids: the sampled vertex, edge and virtual nodes first (:mod:`dmsh_cad.sampling`), then each
 ready patch's nodes, then each planar block's interior nodes, in block order. Nodes nothing uses
-(seams and poles of flattened faces) are dropped at the end.
+(seams and poles of flattened faces, edges only a skipped face had) are dropped at the end.
+
+With ``on_error="skip"`` (:func:`dmsh_cad.surface.mesh_model`) the faces that could not be
+meshed are left out: ``info["skipped_faces"]`` names them and why, ``info["skipped_edges"]``
+holds the mesh edges along their boundaries, the edges :meth:`QuadMesh.validate` then knows to
+be open.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import occ_bridge as ob
+from agents.geometry.quality import scaled_jacobian_3d
 
 from .blocks import Block, Patch
 from .errors import MeshingError
@@ -21,7 +27,7 @@ from .lift import Lifted
 from .mesh import QuadMesh
 from .sampling import EdgeSampling
 
-__all__ = ["Pieces", "assemble", "nonmanifold_edges", "corner_bounds"]
+__all__ = ["Pieces", "assemble", "nonmanifold_edges", "corner_bounds", "boundary_edges"]
 
 
 @dataclass
@@ -78,6 +84,20 @@ def nonmanifold_edges(model: ob.BRepModel, sampling: EdgeSampling) -> list[list[
     return out
 
 
+def boundary_edges(model: ob.BRepModel, sampling: EdgeSampling, faces) -> list[list[int]]:
+    """Mesh edges ``[a, b]`` (sampled node ids) along the CAD edges that bound ``faces``."""
+    out, seen = [], set()
+    for f in faces:
+        for w in model.faces[f].wires:
+            for ei, _ in w:
+                if ei in seen or model.edges[ei].degenerate:
+                    continue
+                seen.add(ei)
+                ids = [sampling.node_id((ei, j)) for j in range(int(sampling.counts[ei]) + 1)]
+                out.extend([a, b] for a, b in zip(ids[:-1], ids[1:]))
+    return out
+
+
 def corner_bounds(model: ob.BRepModel, blocks: Sequence[dict]) -> dict[int, float]:
     """Per face, what the geometry allows: a corner of angle a < 90 degrees leaves some quad
     there with an angle of at most a, so no mesh of that face beats sin(a); a fan's pole
@@ -92,36 +112,67 @@ def corner_bounds(model: ob.BRepModel, blocks: Sequence[dict]) -> dict[int, floa
     return bound
 
 
-def assemble(model: ob.BRepModel, sampling: EdgeSampling, edge_xyz: np.ndarray, pieces: Pieces, size: float) -> QuadMesh:
+def assemble(
+    model: ob.BRepModel,
+    sampling: EdgeSampling,
+    edge_xyz: np.ndarray,
+    pieces: Pieces,
+    size: float,
+    skipped: dict[int, str] | None = None,
+) -> QuadMesh:
     """The one mesh: unused nodes dropped, quality bounds and the non-manifold edges recorded;
-    MeshingError where a quad is folded on its surface."""
+    MeshingError where a quad is folded on its surface.
+
+    Args:
+        skipped: with ``on_error="skip"``: face -> why it was not meshed (its pieces are not
+            in ``pieces``). Faces with a folded quad join it, their quads dropped, instead of
+            failing the mesh. ``info["skipped_faces"]`` lists them (``face``, ``kind``: its
+            surface type, ``reason``), ``info["skipped_edges"]`` the mesh edges along their
+            boundaries that the mesh still has.
+    """
     points = np.concatenate([edge_xyz] + pieces.new_xyz)
-    quads = np.concatenate(pieces.quads)
+    quads = np.concatenate(pieces.quads) if pieces.quads else np.zeros((0, 4), dtype=np.int64)
+    face_ids = np.concatenate(pieces.face_ids) if pieces.face_ids else np.zeros(0, dtype=np.int64)
+    normals = np.concatenate(pieces.normals) if pieces.normals else np.zeros((0, 4, 3))
+    blocks = pieces.blocks
+    if skipped is not None:
+        # a face with a folded quad is left out like a face that failed
+        for f in np.unique(face_ids[scaled_jacobian_3d(points, quads, normals) <= 0]).tolist():
+            skipped.setdefault(int(f), f"face {f} has inverted quads once on its surface")
+        keep = ~np.isin(face_ids, list(skipped))
+        quads, face_ids, normals = quads[keep], face_ids[keep], normals[keep]
+        blocks = [b for b in blocks if b["face"] not in skipped]
+        if not len(quads):
+            reasons = "; ".join(skipped[f] for f in sorted(skipped)[:3])
+            raise MeshingError(f"no face could be meshed ({len(skipped)} skipped: {reasons}{' ...' if len(skipped) > 3 else ''})")
     # seams and poles of flattened faces leave unused nodes behind: drop them
     used = np.zeros(len(points), dtype=bool)
     used[quads.ravel()] = True
     nonmanifold = np.array(nonmanifold_edges(model, sampling), dtype=np.int64).reshape(-1, 2)
+    open_edges = np.array(boundary_edges(model, sampling, sorted(skipped or ())), dtype=np.int64).reshape(-1, 2)
+    open_edges = open_edges[used[open_edges].all(axis=1)]  # an edge no face kept is gone
     if not used.all():
         remap = np.cumsum(used) - 1
         points, quads = points[used], remap[quads]
         nonmanifold = remap[nonmanifold]
-    bound = corner_bounds(model, pieces.blocks)
-    for b in pieces.blocks:
+        open_edges = remap[open_edges]
+    bound = corner_bounds(model, blocks)
+    for b in blocks:
         b["corner_bound"] = bound[b["face"]]
-    mesh = QuadMesh(
-        points,
-        quads,
-        np.concatenate(pieces.face_ids),
-        normals=np.concatenate(pieces.normals),
-        info={
-            "blocks": pieces.blocks,
-            "faces": len(model.faces),
-            "size": float(size),
-            "quality_bound": min(bound.values()) if bound else 1.0,
-            "edge_segments": sampling.counts.tolist(),
-            "nonmanifold_edges": nonmanifold.tolist(),
-        },
-    )
+    info = {
+        "blocks": blocks,
+        "faces": len(model.faces),
+        "size": float(size),
+        "quality_bound": min((v for f, v in bound.items() if f not in (skipped or ())), default=1.0),
+        "edge_segments": sampling.counts.tolist(),
+        "nonmanifold_edges": nonmanifold.tolist(),
+        "skipped_faces": [
+            {"face": f, "kind": model.faces[f].surface, "reason": skipped[f]} for f in sorted(skipped or ())
+        ],
+    }
+    if skipped:
+        info["skipped_edges"] = open_edges.tolist()
+    mesh = QuadMesh(points, quads, face_ids, normals=normals, info=info)
     # a mesh with a folded quad is not handed back as if it were fine
     bad = np.unique(mesh.face_ids[mesh.scaled_jacobian() <= 0])
     if len(bad):

@@ -166,7 +166,7 @@ def _write_outputs(mesh, output: Path | None, report: Path | None, report_text: 
             raise
 
 
-def _load(path: Path, size: float | None, method: str, workers: int | None = None, bar=False, executor="process", decompose="auto", max_quads=MAX_QUADS):
+def _load(path: Path, size: float | None, method: str, workers: int | None = None, bar=False, executor="process", decompose="auto", max_quads=MAX_QUADS, on_error="raise"):
     from .io import read_domain
     from .planar import mesh_polygon
 
@@ -177,7 +177,7 @@ def _load(path: Path, size: float | None, method: str, workers: int | None = Non
     if suffix in STEP_SUFFIXES:
         from .surface import mesh_step
 
-        return mesh_step(path, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=bar, max_quads=max_quads)
+        return mesh_step(path, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=bar, max_quads=max_quads, on_error=on_error)
     raise GeometryError(
         f"unsupported input {path.name!r}: expected a STEP file (.step, .stp) or a .json 2D domain"
     )
@@ -193,11 +193,16 @@ def _summary(mesh, seconds: float) -> str:
     limit = f"(sharpest CAD corner allows {bound:.3f})  " if bound < 0.3 else ""
     if clamp := mesh.info.get("size_clamped"):
         limit += f"(size {clamp['asked']:g} is larger than the part: used {clamp['used']:g})  "
+    skipped = ""
+    if sk := mesh.info.get("skipped_faces"):
+        # --on-error skip: which faces are missing from the mesh, and why
+        listed = "; ".join(f"{s['face']} ({s['kind']}: {s['reason']})" for s in sk)
+        skipped = f"\n  skipped {len(sk)} face{'s' if len(sk) != 1 else ''}: {listed}"
     return (
         f"{faces}nodes {len(mesh.points)}  quads {q['quads']}  "
         f"scaled Jacobian min {q['min']:.3f} mean {q['mean']:.3f}  {limit}"
         f"below 0.3: {100 * q['below_0.3']:.1f}%  irregular {q['irregular']:.3f}  methods {','.join(methods)}  "
-        f"time {seconds:.2f}s" + stages
+        f"time {seconds:.2f}s" + skipped + stages
     )
 
 
@@ -221,7 +226,7 @@ def _cmd_mesh(args) -> int:
             if other is not None and _same_file(report, other):
                 raise OptionError(f"--report {report} would overwrite the {what}")
     max_quads = None if args.max_quads == 0 else args.max_quads
-    mesh = _load(path, args.size, args.method, args.workers, bar=sys.stderr.isatty(), executor=args.executor, decompose=args.decompose, max_quads=max_quads)
+    mesh = _load(path, args.size, args.method, args.workers, bar=sys.stderr.isatty(), executor=args.executor, decompose=args.decompose, max_quads=max_quads, on_error=args.on_error)
     mesh.validate()
     seconds = time.perf_counter() - t0
     report_text = ""
@@ -238,6 +243,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .executors import EXECUTORS
     from .layout import DECOMPOSE_NAMES
     from .planar import METHOD_NAMES
+    from .surface import ON_ERROR_NAMES
 
     p = argparse.ArgumentParser(prog="dmsh_cad", description="All-quad meshes of CAD models.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -259,6 +265,10 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument(
         "--decompose", default="auto", choices=DECOMPOSE_NAMES,
         help="cut faces (or a 2D domain) into blocks: auto = geometric for now; none = no cuts",
+    )
+    m.add_argument(
+        "--on-error", default="raise", choices=ON_ERROR_NAMES,
+        help="a face that cannot be meshed: raise = fail (exit 2); skip = mesh the rest and list it",
     )
     m.add_argument("--report", help="write a JSON quality report here")
     m.set_defaults(func=_cmd_mesh)

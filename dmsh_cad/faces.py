@@ -9,7 +9,11 @@ Per face, the frames to try, best first (:mod:`dmsh_cad.frames` has the frames t
   periodic face's circumference changes along it;
 - the last resort: the plane across the face's mean normal.
 
-A frame whose loops are not simple gives way to the next one.
+A frame whose loops are not simple, or cross one another, gives way to the next one. Loops that
+touch at a vertex (a hole touching the outer wire or another hole, a wire passing a vertex twice)
+become one loop that visits the vertex twice (:func:`pinched_loops`): each visit is moved a little
+into its own sector of the face in the planar frame, so the meshers see a simple loop, while the
+node stays one node (one id, one 3D point), shared by the quads on both sides.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+import shapely
 
 import occ_bridge as ob
 from agents.geometry.loops import loop_defects, signed_area
@@ -37,11 +42,18 @@ from .planar import AUTO_ACCEPT
 from .quality3d import sj3
 from .sampling import EdgeSampling
 
-__all__ = ["FacePlan", "plan_face", "wrap_occ", "plane_frame", "BAND_SPREAD"]
+__all__ = ["FacePlan", "plan_face", "wrap_occ", "plane_frame", "pinched_loops", "BAND_SPREAD", "PINCH_SHIFT"]
 
 #: a periodic face whose circumference changes by more than this factor along it is meshed in
 #: its conformal band frame (:class:`dmsh_cad.frames.BandFrame`), else in affinely scaled UV
 BAND_SPREAD = 1.25
+#: where loops touch at a vertex, each visit of it is moved this share of its shorter segment
+#: into its own sector (:func:`pinched_loops`): enough for the planar predicates to tell the
+#: visits apart, little enough that the angles there change by about a degree
+PINCH_SHIFT = 0.02
+#: two visits of one node are the same point (loops touching there) when they are closer than
+#: this share of their shorter segment (the two sides of a seam lie a period apart)
+PINCH_TOL = 0.1
 
 
 @dataclass
@@ -86,21 +98,112 @@ def metric_frame(model: ob.BRepModel, face: int, uv: np.ndarray) -> np.ndarray:
 
 
 def make_block(model, sampling: EdgeSampling, face, kind, a, b, loops, to2d, made="whole face") -> Block:
-    """A block's planar loops (or GeometryError where they are not simple in this frame)."""
-    pts, idx, start = [], [], 0
-    for k, (uv, ks) in enumerate(loops):
-        x = to2d(uv, ks)
-        if d := loop_defects(x):
-            raise GeometryError(f"face {face} ({model.faces[face].surface}), wire {k}: {d[0]} in its {kind} frame")
-        pts.append(x)
+    """A block's planar loops (or GeometryError where they are not simple in this frame, or
+    cross one another); loops touching at a vertex are made one (:func:`pinched_loops`)."""
+    xs = [to2d(uv, ks) for uv, ks in loops]
+    idx, start = [], 0
+    for k, x in enumerate(xs):
         ids = np.arange(start, start + len(x))
         start += len(x)
-        if (signed_area(x) > 0) != (k == 0):
+        if len(x) >= 3 and (signed_area(x) > 0) != (k == 0):
             ids = ids[::-1].copy()
         idx.append(ids)
-    loops_uv = tuple(loops)
+    pts = np.concatenate(xs)
     gids = np.array(sampling.node_ids(k for _, ks in loops for k in ks), dtype=np.int64)
-    return Block(face, kind, a, b, loops_uv, np.concatenate(pts), tuple(idx), gids, made)
+    merged, wires = pinched_loops(pts, idx, gids)
+    name = model.faces[face].surface
+    for lp, ws in zip(merged, wires):
+        if d := loop_defects(pts[lp]):
+            raise GeometryError(f"face {face} ({name}), wire {'+'.join(map(str, ws))}: {d[0]} in its {kind} frame")
+    if (c := crossing_loops(pts, merged)) is not None:
+        i, j = ("+".join(map(str, wires[k])) for k in c)
+        raise GeometryError(f"face {face} ({name}): wire {i} meets wire {j} in its {kind} frame")
+    return Block(face, kind, a, b, tuple(loops), pts, tuple(np.asarray(lp, dtype=np.int64) for lp in merged), gids, made)
+
+
+def pinched_loops(points: np.ndarray, loops, ids: np.ndarray) -> tuple[list[np.ndarray], list[list[int]]]:
+    """Loops that touch at a node made one loop, and every visit of such a node moved into its
+    own sector (``points`` is changed in place).
+
+    A node is a *pinch* where two of its visits (the same global id) lie at one point (closer
+    than :data:`PINCH_TOL` of their shorter segment): a hole touching the outer loop or another
+    hole at a vertex, or a wire that passes a vertex twice. Two loops that pinch are spliced
+    there into one that visits the node twice (the region stays on its left: an outer loop and
+    a hole give an outer loop, two holes a hole). Each visit is then moved :data:`PINCH_SHIFT`
+    of its shorter segment along the bisector of its sector of the region, so the loop is simple
+    in the plane; the node keeps its id, and its 3D point, for both visits.
+
+    Args:
+        points: ``(n, 2)`` float64 the block's nodes in its frame.
+        loops: index arrays into ``points``, the outer loop counter-clockwise first, holes
+            clockwise.
+        ids: ``(n,)`` int64 global node id of each point.
+
+    Returns:
+        ``(loops, wires)``: the loops after splicing (the outer first) and, per loop, the
+        indices of the input loops it holds.
+    """
+    loops = [[int(i) for i in lp] for lp in loops]
+    wires = [[k] for k in range(len(loops))]
+    seg = np.zeros(len(points))
+    for lp in loops:
+        if len(lp) >= 2:
+            d = np.linalg.norm(points[np.roll(lp, -1)] - points[lp], axis=1)
+            seg[lp] = np.minimum(d, np.roll(d, 1))
+    visits: dict[int, list[int]] = {}
+    for lp in loops:
+        for i in lp:
+            visits.setdefault(int(ids[i]), []).append(i)
+    pairs = []
+    for vs in visits.values():
+        for x, p in enumerate(vs):
+            for q in vs[x + 1 :]:
+                h = min(seg[p], seg[q])
+                if h > 0 and np.linalg.norm(points[p] - points[q]) <= PINCH_TOL * h:
+                    pairs.append((p, q))
+    if not pairs:
+        return [np.array(lp, dtype=np.int64) for lp in loops], wires
+    for p, q in pairs:
+        la = next(k for k, lp in enumerate(loops) if p in lp)
+        lb = next(k for k, lp in enumerate(loops) if q in lp)
+        if la == lb:
+            continue  # one loop visits it twice already
+        if lb < la:  # the outer loop stays first
+            la, lb, p, q = lb, la, q, p
+        A, B = loops[la], loops[lb]
+        pa, pb = A.index(p), B.index(q)
+        # ... -> p's predecessor -> q -> B around -> p -> A on: each visit keeps its own sector
+        loops[la] = A[:pa] + B[pb:] + B[:pb] + A[pa:]
+        wires[la] += wires[lb]
+        del loops[lb], wires[lb]
+    pinched = {i for pq in pairs for i in pq}
+    moves = {}
+    for lp in loops:
+        n = len(lp)
+        for k, i in enumerate(lp):
+            if i not in pinched:
+                continue
+            prev, nxt = points[lp[k - 1]] - points[i], points[lp[(k + 1) % n]] - points[i]
+            # the region's angle at this visit, swept counter-clockwise from the next segment
+            ang = np.arctan2(nxt[0] * prev[1] - nxt[1] * prev[0], nxt @ prev)
+            ang = ang + 2 * np.pi if ang <= 0 else ang
+            t = nxt / np.linalg.norm(nxt)
+            c, s = np.cos(ang / 2), np.sin(ang / 2)
+            step = PINCH_SHIFT * min(np.linalg.norm(prev), np.linalg.norm(nxt))
+            moves[i] = points[i] + step * np.array([c * t[0] - s * t[1], s * t[0] + c * t[1]])
+    for i, p in moves.items():
+        points[i] = p
+    return [np.array(lp, dtype=np.int64) for lp in loops], wires
+
+
+def crossing_loops(points: np.ndarray, loops) -> tuple[int, int] | None:
+    """The first two loops (indices) that touch or cross, or None."""
+    if len(loops) < 2:
+        return None
+    rings = [shapely.LinearRing(points[lp]) for lp in loops]
+    i, j = shapely.STRtree(rings).query(rings, predicate="intersects")
+    hit = sorted((int(a), int(b)) for a, b in zip(i, j) if a < b)
+    return hit[0] if hit else None
 
 
 def uv_block(model, sampling, face, loops, made="whole face") -> Block:

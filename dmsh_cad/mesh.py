@@ -139,6 +139,12 @@ class QuadMesh:
         (exactly two when ``closed``), no inverted quad (scaled Jacobian > 0), and no two
         distinct nodes of one connected piece closer than ``tol`` (default 1e-9 of the
         bounding-box diagonal; touching bodies of an assembly may share positions).
+
+        A mesh made with ``on_error="skip"`` lacks its skipped faces
+        (``info["skipped_faces"]``): with ``closed`` the edges along their boundaries
+        (``info["skipped_edges"]``) are open as they must be, and are not counted as a crack;
+        any other open edge is, and the message says how many open edges the skipped faces
+        explain.
         """
         if len(self.quads) == 0:
             raise MeshingError("the mesh has no quads")
@@ -156,7 +162,17 @@ class QuadMesh:
             if len(extra):
                 raise MeshingError(f"{len(extra)} edges are shared by more than two quads")
         if closed and np.any(self.edge_use == 1):
-            raise MeshingError(f"{int((self.edge_use == 1).sum())} open edges on a closed shell")
+            open_edges = self.edges[self.edge_use == 1]
+            skipped = np.sort(np.asarray(self.info.get("skipped_edges", []), dtype=np.int64).reshape(-1, 2), axis=1)
+            known = {tuple(r) for r in skipped.tolist()}
+            cracks = [r for r in open_edges.tolist() if tuple(r) not in known]
+            if cracks:
+                faces = [s["face"] for s in self.info.get("skipped_faces", [])]
+                why = (
+                    f" ({len(open_edges) - len(cracks)} more border the skipped faces {faces})"
+                    if len(cracks) < len(open_edges) else ""
+                )
+                raise MeshingError(f"{len(cracks)} open edges on a closed shell{why}")
         sj = self.scaled_jacobian()
         if sj.min() <= 0:
             raise MeshingError(f"{int((sj <= 0).sum())} inverted quads (min scaled Jacobian {sj.min():.3g})")

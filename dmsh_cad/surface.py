@@ -6,6 +6,10 @@ node ids; :mod:`dmsh_cad.sampling`) -> frames (each face into planar blocks, or 
 :mod:`dmsh_cad.meshing`) -> lift (onto the surface, re-wound, repaired in 3D;
 :mod:`dmsh_cad.lift`) -> assemble (one mesh by node id; :mod:`dmsh_cad.assemble`).
 ``docs/architecture.md`` draws it.
+
+``on_error="skip"`` lets a face that cannot be planned or meshed (a :class:`DmshError` or a
+kernel failure for that face alone) cost only itself: the rest is meshed, and the mesh's
+``info["skipped_faces"]`` says which faces are missing and why (:class:`FaceErrors`).
 """
 
 from __future__ import annotations
@@ -16,14 +20,14 @@ import time
 from collections.abc import Callable
 from os import PathLike
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 
 import occ_bridge as ob
 
 from .assemble import Pieces, assemble
-from .errors import GeometryError, MeshingError, OptionError
+from .errors import DmshError, GeometryError, MeshingError, OptionError
 from .executors import get_executor
 from .faces import FacePlan, plan_face, wrap_occ
 from .layout import DECOMPOSE_NAMES, Decompose, apply_layout, fine_fractions, plan_layout
@@ -36,7 +40,48 @@ from .planar import AUTO_ORDER, METHOD_NAMES, METHODS, Method
 from .sampling import EdgeSampling, sample_edges
 from .sizing import default_size, edge_segments, match_strip_sides, wire_minimum
 
-__all__ = ["mesh_step", "mesh_shape", "mesh_model"]
+__all__ = ["mesh_step", "mesh_shape", "mesh_model", "OnError", "ON_ERROR_NAMES", "FaceErrors"]
+
+#: what a face that cannot be planned or meshed does: fail the whole model ("raise"), or leave
+#: that face out of the mesh and go on ("skip")
+OnError = Literal["raise", "skip"]
+ON_ERROR_NAMES: tuple[str, ...] = get_args(OnError)
+
+
+def check_on_error(on_error: Any) -> None:
+    """OptionError unless ``on_error`` is one of :data:`ON_ERROR_NAMES`."""
+    if not isinstance(on_error, str) or on_error not in ON_ERROR_NAMES:
+        raise OptionError(f"unknown on_error {on_error!r}: use {', '.join(ON_ERROR_NAMES)}")
+
+
+class FaceErrors:
+    """The per-face error handling of one run: with "raise" a face's error goes up as it is;
+    with "skip" the face is recorded in :attr:`skipped` (face -> the error's message, on one
+    line) and the stages after it leave the face out."""
+
+    def __init__(self, on_error: OnError = "raise") -> None:
+        check_on_error(on_error)
+        self.skip = on_error == "skip"
+        self.skipped: dict[int, str] = {}
+
+    def run(self, face: int, fn: Callable[[], Any]) -> Any:
+        """``fn()`` for ``face``; None where the face is skipped already, or (skipping) where
+        ``fn`` fails with a :class:`DmshError` (not a bad option) or a kernel error."""
+        if face in self.skipped:
+            return None
+        if not self.skip:
+            return fn()
+        try:
+            return fn()
+        except OptionError:
+            raise
+        except (DmshError, ob.OccError) as exc:
+            self.add(face, str(exc) or type(exc).__name__)
+            return None
+
+    def add(self, face: int, reason: str) -> None:
+        """Skip ``face`` (the first reason given is kept)."""
+        self.skipped.setdefault(int(face), " ".join(reason.split()))
 
 
 class Laps:
@@ -107,22 +152,23 @@ def segment_counts(model: ob.BRepModel, size: float, counts: np.ndarray | None =
     return n, spacing
 
 
-def laid_out(model: ob.BRepModel, size: float, counts, decompose: str, lap, max_quads: int | None = None):
+def laid_out(model: ob.BRepModel, size: float, counts, decompose: str, lap, max_quads: int | None = None, errors: FaceErrors | None = None):
     """Sizing, a fine sampling, frames, decompose and intervals, then the final sampling and
-    frames with the cuts applied: ``(sampling, plans, xyz, layout)`` (:mod:`dmsh_cad.layout`)."""
+    frames with the cuts applied: ``(sampling, plans, xyz, layout)`` (:mod:`dmsh_cad.layout`).
+    A face ``errors`` skips on the fine sampling has an empty plan on both."""
     n0, spacing = size_field_counts(model, size, counts, max_quads)
     lap("sizing")
     fine = sample_edges(model, n0, spacing)
-    fine_plans, _ = plan_faces(model, fine, size, check_parity=False)
+    fine_plans, _ = plan_faces(model, fine, size, check_parity=False, errors=errors)
     lap("fine frames")
     strips = match_strip_sides(model, n0, size=size)[::-1]
     layout = plan_layout(model, fine_plans, fine, size, decomposition=decompose, at_least=counts is not None, strips=strips)
     lap("decompose+intervals")
-    f0 = fine_fractions(model, spacing, n0)
+    f0 = fine_fractions(model, spacing, fine.counts)  # the fine sampling may refine edges
     fractions = {e.index: layout.fractions(e.index, f0[e.index]) for e in model.edges}
     sampling = sample_edges(model, layout.counts, spacing, fractions)
     lap("sampling")
-    plans, xyz = plan_faces(model, sampling, size)
+    plans, xyz = plan_faces(model, sampling, size, errors=errors)
     plans, cut_xyz = apply_layout(model, plans, sampling, layout, base=len(xyz) - len(sampling.xyz))
     if cut_xyz:
         xyz = np.concatenate([xyz, np.array(cut_xyz)])
@@ -131,16 +177,23 @@ def laid_out(model: ob.BRepModel, size: float, counts, decompose: str, lap, max_
 
 
 def plan_faces(
-    model: ob.BRepModel, sampling: EdgeSampling, size: float, *, check_parity: bool = True
+    model: ob.BRepModel, sampling: EdgeSampling, size: float, *, check_parity: bool = True, errors: FaceErrors | None = None
 ) -> tuple[list[FacePlan], np.ndarray]:
     """The frames stage over all faces: their plans, and every node's xyz (sampled nodes, then
     the virtual nodes of cuts inside faces, in face order). GeometryError where a block's
-    total is odd (unless ``check_parity`` is off: a fine sampling before the counts)."""
+    total is odd (unless ``check_parity`` is off: a fine sampling before the counts). A face
+    that ``errors`` skips (or skipped before) gets an empty plan."""
+    errors = errors or FaceErrors()
     plans, virtual = [], []
     for f in model.faces:
-        plan = plan_face(model, f.index, sampling, size, base=len(virtual))
-        if check_parity and any(len(b.points) % 2 for b in plan.blocks):
-            raise GeometryError(f"face {f.index} has an odd boundary node count after parity")
+
+        def planned(f=f):
+            plan = plan_face(model, f.index, sampling, size, base=len(virtual))
+            if check_parity and any(len(b.points) % 2 for b in plan.blocks):
+                raise GeometryError(f"face {f.index} has an odd boundary node count after parity")
+            return plan
+
+        plan = errors.run(f.index, planned) or FacePlan()
         virtual.extend(plan.virtual_xyz)
         plans.append(plan)
     xyz = np.concatenate([sampling.xyz, np.array(virtual)]) if virtual else sampling.xyz
@@ -158,6 +211,7 @@ def mesh_model(
     progress: Callable[[int, int], None] | None = None,
     counts: np.ndarray | None = None,
     max_quads: int | None = MAX_QUADS,
+    on_error: OnError = "raise",
 ) -> QuadMesh:
     """Mesh every face of an extracted model into one conforming all-quad mesh.
 
@@ -177,12 +231,18 @@ def mesh_model(
             (parity is still fixed).
         max_quads: refuse (OptionError, naming the estimate) a size or counts that would make
             more than about this many quads, before any sampling or meshing (None: no limit).
+        on_error: ``"raise"`` (a face that cannot be planned or meshed fails the model) or
+            ``"skip"`` (such a face is left out: its quads are missing, the rest is meshed
+            as it would be; ``info["skipped_faces"]`` lists ``{face, kind, reason}``, and
+            :meth:`QuadMesh.validate` knows the edges around them are open). MeshingError
+            where no face could be meshed.
 
     A size above the model's bounding-box diagonal is clamped to it
     (``info["size_clamped"]``: the size asked for and the size used).
     """
     order = method_order(method)
     get_executor(executor)
+    errors = FaceErrors(on_error)
     if decompose not in DECOMPOSE_NAMES:
         raise OptionError(f"unknown decompose {decompose!r}: use {', '.join(DECOMPOSE_NAMES)}")
     mesh_info: dict = {"decompose": decompose}
@@ -201,28 +261,35 @@ def mesh_model(
         lap("sizing+parity")
         sampling = sample_edges(model, n, spacing)
         lap("sampling")
-        plans, xyz = plan_faces(model, sampling, size)
+        plans, xyz = plan_faces(model, sampling, size, errors=errors)
         lap("frames")
     else:
-        sampling, plans, xyz, layout = laid_out(model, size, counts, decompose, lap, max_quads)
+        sampling, plans, xyz, layout = laid_out(model, size, counts, decompose, lap, max_quads, errors)
         mesh_info.update(intervals_seconds=layout.seconds, cuts=len(layout.cuts))
     blocks = [b for p in plans for b in p.blocks]
     results = mesh_blocks(blocks, order, workers=workers, executor=executor, progress=progress)
     lap("planar")
-    lifted = lift_blocks(model, blocks, results, order, xyz)
-    if decompose == "auto":
-        remesh = lambda bs: mesh_blocks(bs, order, workers=workers, executor=executor)
-        blocks, lifted = keep_better_whole(model, plans, blocks, lifted, order, xyz, remesh)
+    remesh = lambda bs: mesh_blocks(bs, order, workers=workers, executor=executor)
+    if errors.skip:
+        blocks, lifted = _lift_skipping(model, blocks, results, order, xyz, plans, decompose, remesh, errors)
+    else:
+        lifted = lift_blocks(model, blocks, results, order, xyz)
+        if decompose == "auto":
+            blocks, lifted = keep_better_whole(model, plans, blocks, lifted, order, xyz, remesh)
+    fans = [(fan, errors.run(fan.face, lambda fan=fan: lift_fan(model, fan, xyz))) for p in plans for fan in p.fans]
     lap("lift")
     pieces = Pieces(next_id=len(xyz))
     for patch in (pa for p in plans for pa in p.patches):
-        pieces.add_patch(patch)
-    for fan in (fa for p in plans for fa in p.fans):
-        q, cn, info = lift_fan(model, fan, xyz)
-        pieces.add(fan.face, q, cn, dict(info, made="pole split"))
+        if patch.face not in errors.skipped:
+            pieces.add_patch(patch)
+    for fan, out in fans:
+        if fan.face not in errors.skipped:
+            q, cn, info = out
+            pieces.add(fan.face, q, cn, dict(info, made="pole split"))
     for block, (lb, info) in zip(blocks, lifted):
-        pieces.add_block(block, lb, info)
-    mesh = assemble(model, sampling, xyz, pieces, size)
+        if block.face not in errors.skipped:
+            pieces.add_block(block, lb, info)
+    mesh = assemble(model, sampling, xyz, pieces, size, errors.skipped if errors.skip else None)
     lap("assemble")
     mesh.info.update(mesh_info)
     mesh.info["timings"] = lap.timings
@@ -230,18 +297,57 @@ def mesh_model(
     return mesh
 
 
-def _load_and_mesh(load, size, method, workers, progress, executor="process", decompose="auto", max_quads=MAX_QUADS) -> QuadMesh:
+def _lift_skipping(model, blocks, results, order, xyz, plans, decompose, remesh, errors: FaceErrors):
+    """The lift stage (and "auto"'s whole-face comparison) face by face, for ``on_error=
+    "skip"``: a face with a block that has no planar mesh, or whose lift fails, is skipped;
+    a cut face whose whole-face remesh fails keeps its blocks. The blocks and lifts of the
+    faces kept, as :func:`lift_blocks` and :func:`keep_better_whole` give them."""
+    for b, (xy, _q, info) in zip(blocks, results):
+        if xy is None:
+            errors.add(b.face, f"face {b.face} could not be meshed: {info['error']}")
+    by_face: dict[int, list[int]] = {}
+    for k, b in enumerate(blocks):
+        if b.face not in errors.skipped:
+            by_face.setdefault(b.face, []).append(k)
+    out_b, out_l = [], []
+    for f, ks in by_face.items():
+        bs = [blocks[k] for k in ks]
+        lifted = errors.run(f, lambda bs=bs, ks=ks: lift_blocks(model, bs, [results[k] for k in ks], order, xyz))
+        if lifted is not None:
+            out_b.extend(bs)
+            out_l.extend(lifted)
+    if decompose != "auto":
+        return out_b, out_l
+    try:
+        return keep_better_whole(model, plans, out_b, out_l, order, xyz, remesh)
+    except (DmshError, ob.OccError):
+        pass
+    # one face's whole mesh failed: face by face, each such face keeping its blocks
+    blocks2, lifted2 = [], []
+    for f in dict.fromkeys(b.face for b in out_b):
+        ks = [k for k, b in enumerate(out_b) if b.face == f]
+        bs, ls = [out_b[k] for k in ks], [out_l[k] for k in ks]
+        try:
+            bs, ls = keep_better_whole(model, [plans[f]], bs, ls, order, xyz, remesh)
+        except (DmshError, ob.OccError):
+            pass
+        blocks2.extend(bs)
+        lifted2.extend(ls)
+    return blocks2, lifted2
+
+
+def _load_and_mesh(load, size, method, workers, progress, executor="process", decompose="auto", max_quads=MAX_QUADS, on_error="raise") -> QuadMesh:
     """Load a shape (``load()`` -> TopoDS_Shape), extract it and mesh it; the load time goes
     into ``info["timings"]``."""
     t = time.perf_counter()
     model = wrap_occ(lambda: ob.extract_model(load()))
     t_load = time.perf_counter() - t
-    mesh = _run_with_progress(model, size, method, workers, progress, executor, decompose, max_quads)
+    mesh = _run_with_progress(model, size, method, workers, progress, executor, decompose, max_quads, on_error)
     mesh.info["timings"] = {"load": t_load, **mesh.info["timings"]}
     return mesh
 
 
-def _run_with_progress(model, size, method, workers, progress, executor, decompose, max_quads=MAX_QUADS) -> QuadMesh:
+def _run_with_progress(model, size, method, workers, progress, executor, decompose, max_quads=MAX_QUADS, on_error="raise") -> QuadMesh:
     if progress is True:
         from tqdm import tqdm
 
@@ -252,8 +358,8 @@ def _run_with_progress(model, size, method, workers, progress, executor, decompo
                 bar.n = done
                 bar.refresh()
 
-            return mesh_model(model, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=tick, max_quads=max_quads)
-    return mesh_model(model, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=progress or None, max_quads=max_quads)
+            return mesh_model(model, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=tick, max_quads=max_quads, on_error=on_error)
+    return mesh_model(model, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=progress or None, max_quads=max_quads, on_error=on_error)
 
 
 def _check_size_and_workers(size: Any, workers: Any) -> None:
@@ -283,19 +389,21 @@ def mesh_shape(
     decompose: Decompose = "auto",
     progress: bool | Callable[[int, int], None] = False,
     max_quads: int | None = MAX_QUADS,
+    on_error: OnError = "raise",
 ) -> QuadMesh:
     """All-quad surface mesh of a CadQuery Workplane/Shape, a build123d shape or a TopoDS_Shape.
 
     ``progress=True`` shows a tqdm bar; a callable is called as ``progress(done, total)``;
-    ``decompose``, ``max_quads`` and the rest as in :func:`mesh_model`.
+    ``decompose``, ``max_quads``, ``on_error`` and the rest as in :func:`mesh_model`.
 
     Raises:
-        OptionError: ``size`` not a number > 0, ``workers`` not a whole number >= 1, or a
-            size that would make more than ``max_quads`` quads.
+        OptionError: ``size`` not a number > 0, ``workers`` not a whole number >= 1, an
+            unknown ``on_error``, or a size that would make more than ``max_quads`` quads.
     """
     _check_size_and_workers(size, workers)
     check_max_quads(max_quads)
-    return _load_and_mesh(lambda: ob.load_shape(obj), size, method, workers, progress, executor, decompose, max_quads)
+    check_on_error(on_error)
+    return _load_and_mesh(lambda: ob.load_shape(obj), size, method, workers, progress, executor, decompose, max_quads, on_error)
 
 
 def mesh_step(
@@ -308,6 +416,7 @@ def mesh_step(
     decompose: Decompose = "auto",
     progress: bool | Callable[[int, int], None] = False,
     max_quads: int | None = MAX_QUADS,
+    on_error: OnError = "raise",
 ) -> QuadMesh:
     """All-quad surface mesh of every face of a STEP file.
 
@@ -317,7 +426,8 @@ def mesh_step(
 
     Raises:
         OptionError: ``path`` not a path, ``size`` not a number > 0, ``workers`` not a whole
-            number >= 1, or a size that would make more than ``max_quads`` quads.
+            number >= 1, an unknown ``on_error``, or a size that would make more than
+            ``max_quads`` quads.
         GeometryError: ``path`` missing, a folder, or not a STEP file.
         OSError: ``path`` cannot be read.
     """
@@ -325,6 +435,7 @@ def mesh_step(
         raise OptionError(f"path must be a str or os.PathLike, got {type(path).__name__}")
     _check_size_and_workers(size, workers)
     check_max_quads(max_quads)
+    check_on_error(on_error)
     if Path(path).is_dir():
         raise GeometryError(f"{path} is a folder, not a STEP file")
-    return _load_and_mesh(lambda: ob.load_step(path), size, method, workers, progress, executor, decompose, max_quads)
+    return _load_and_mesh(lambda: ob.load_step(path), size, method, workers, progress, executor, decompose, max_quads, on_error)
