@@ -244,10 +244,6 @@ class _Mesh:
             ks |= self.of[v]
         return sorted(ks)
 
-    def min_sj(self, ks) -> float:
-        elems = [self.quads[k] for k in ks]
-        return float(element_quality(self.P, elems, self.toward, self.heads).min()) if elems else 1.0
-
     def acceptable(self, elems, before: _Before, floor: float, moved: set[int]) -> bool:
         """Whether every element is at least the lower of :data:`KEEP_ABOVE` and its quality
         ``before`` or, for a new element, ``floor``. An element that was there before and has

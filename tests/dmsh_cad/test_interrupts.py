@@ -120,6 +120,16 @@ def stopped(p: subprocess.Popen, sig: int) -> tuple[int, float]:
     return rc, time.monotonic() - t
 
 
+def finish(p: subprocess.Popen, timeout: float) -> subprocess.Popen:
+    """``p`` once it has ended (killed if it is still running after ``timeout`` seconds)."""
+    try:
+        p.wait(timeout=timeout)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    return p
+
+
 def stderr_lines(tmp_path: Path) -> list[str]:
     return (tmp_path / "stderr").read_text().strip().splitlines()
 
@@ -184,12 +194,7 @@ def test_mesh_step_raises_keyboardinterrupt_with_its_workers_gone(tmp_path):
             print(time.monotonic() - t0, children(os.getpid()))
         """
     )
-    p = start(["-c", script], tmp_path)
-    try:
-        p.wait(timeout=120)
-    finally:
-        if p.poll() is None:
-            p.kill()
+    p = finish(start(["-c", script], tmp_path), 120)
     out = (tmp_path / "stdout").read_text().split(maxsplit=1)
     assert p.returncode == 0 and len(out) == 2, (tmp_path / "stderr").read_text()
     assert float(out[0]) < 3.0
@@ -221,12 +226,7 @@ def test_sigterm_during_the_write_leaves_no_file(tmp_path):
         sys.exit(cli.main(["mesh", {str(CUBE)!r}, "-o", {str(out / "m.msh")!r}, "--workers", "1"]))
         """
     )
-    p = start(["-c", script], tmp_path)
-    try:
-        p.wait(timeout=60)
-    finally:
-        if p.poll() is None:
-            p.kill()
+    p = finish(start(["-c", script], tmp_path), 60)
     assert p.returncode == 143, (tmp_path / "stderr").read_text()
     assert stderr_lines(tmp_path) == ["dmsh_cad: terminated"]
     assert (tmp_path / "stdout").read_text().strip() != "[]"  # it was in the middle of a write
