@@ -7,18 +7,30 @@ True
 """
 
 from .errors import DependencyMissing, DmshError, GeometryError, MeshingError, OptionError
-from .io import read, read_domain
-from .mesh import QuadMesh
-from .planar import mesh_polygon
+
+_LAZY = {
+    "read": "io",
+    "read_domain": "io",
+    "QuadMesh": "mesh",
+    "mesh_polygon": "planar",
+    "mesh_step": "surface",  # pulls in OCP
+    "mesh_shape": "surface",
+}
 
 
 def __getattr__(name):
-    # the surface pipeline pulls in OCP: load it on first use only
-    if name in ("mesh_step", "mesh_shape"):
-        from . import surface
+    # modules load on first use: ``import dmsh_cad`` and the CLI's start stay light, and an
+    # interrupt while they load reaches the CLI's handler rather than the interpreter's
+    if (module := _LAZY.get(name)) is not None:
+        from importlib import import_module
 
-        return getattr(surface, name)
+        return getattr(import_module(f".{module}", __name__), name)
     raise AttributeError(f"module 'dmsh_cad' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(__all__)
+
 
 __all__ = [
     "mesh_polygon",

@@ -366,8 +366,11 @@ def _interrupt_in(exc: BaseException) -> KeyboardInterrupt | None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except KeyboardInterrupt:  # while the subcommands' modules load
+        print("dmsh_cad: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     try:
         previous = signal.signal(signal.SIGTERM, _raise_terminated)
         installed = True

@@ -249,3 +249,22 @@ def test_an_error_raised_from_an_interrupt_is_the_interrupt(tmp_path, monkeypatc
     assert cli.main(["mesh", str(CUBE), "-o", str(tmp_path / "m.msh")]) == 130
     assert capsys.readouterr().err.strip().splitlines() == ["dmsh_cad: interrupted"]
     assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("delay", [0.05, 0.1, 0.15, 0.2, 0.3, 0.6])
+def test_sigint_while_the_modules_load_gives_no_traceback(tmp_path, delay):
+    """An interrupt at any moment of the start (the imports take a few tenths of a second):
+    exit 130 with one line once the project's code runs. Before that the interpreter's own
+    start-up (site-packages' .pth files) may still be running: its traceback names none of our
+    files, and is Python's, not ours."""
+    p, out = start_cli(tmp_path)
+    time.sleep(delay)
+    rc, _ = stopped(p, signal.SIGINT)
+    err = (tmp_path / "stderr").read_text()
+    if "Traceback" in err:
+        assert "/dmsh_cad/" not in err and "/agents/" not in err, err
+    else:
+        assert rc in (130, -signal.SIGINT), err
+        if rc == 130:
+            assert err.strip().splitlines() == ["dmsh_cad: interrupted"]
+    assert os.listdir(out) == []
