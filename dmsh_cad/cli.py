@@ -166,7 +166,7 @@ def _write_outputs(mesh, output: Path | None, report: Path | None, report_text: 
             raise
 
 
-def _load(path: Path, size: float | None, method: str, workers: int | None = None, bar=False, executor="process", decompose="auto", max_quads=MAX_QUADS, on_error="raise"):
+def _load(path: Path, size: float | None, method: str, workers: int | None = None, bar=False, executor="process", decompose="auto", max_quads=MAX_QUADS, on_error="raise", fragment=False):
     from .io import read_domain
     from .planar import mesh_polygon
 
@@ -177,7 +177,7 @@ def _load(path: Path, size: float | None, method: str, workers: int | None = Non
     if suffix in STEP_SUFFIXES:
         from .surface import mesh_step
 
-        return mesh_step(path, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=bar, max_quads=max_quads, on_error=on_error)
+        return mesh_step(path, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=bar, max_quads=max_quads, on_error=on_error, fragment=fragment)
     raise GeometryError(
         f"unsupported input {path.name!r}: expected a STEP file (.step, .stp) or a .json 2D domain"
     )
@@ -198,6 +198,9 @@ def _summary(mesh, seconds: float) -> str:
         # --on-error skip: which faces are missing from the mesh, and why
         listed = "; ".join(f"{s['face']} ({s['kind']}: {s['reason']})" for s in sk)
         skipped = f"\n  skipped {len(sk)} face{'s' if len(sk) != 1 else ''}: {listed}"
+    if apart := mesh.info.get("coincident_nodes"):
+        # touching bodies, each meshed on its own: the interface is not shared
+        skipped += f"\n  {apart} coincident nodes left apart (touching bodies?): --fragment shares their interface"
     return (
         f"{faces}nodes {len(mesh.points)}  quads {q['quads']}  "
         f"scaled Jacobian min {q['min']:.3f} mean {q['mean']:.3f}  {limit}"
@@ -226,7 +229,7 @@ def _cmd_mesh(args) -> int:
             if other is not None and _same_file(report, other):
                 raise OptionError(f"--report {report} would overwrite the {what}")
     max_quads = None if args.max_quads == 0 else args.max_quads
-    mesh = _load(path, args.size, args.method, args.workers, bar=sys.stderr.isatty(), executor=args.executor, decompose=args.decompose, max_quads=max_quads, on_error=args.on_error)
+    mesh = _load(path, args.size, args.method, args.workers, bar=sys.stderr.isatty(), executor=args.executor, decompose=args.decompose, max_quads=max_quads, on_error=args.on_error, fragment=args.fragment)
     mesh.validate()
     seconds = time.perf_counter() - t0
     report_text = ""
@@ -269,6 +272,10 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument(
         "--on-error", default="raise", choices=ON_ERROR_NAMES,
         help="a face that cannot be meshed: raise = fail (exit 2); skip = mesh the rest and list it",
+    )
+    m.add_argument(
+        "--fragment", action="store_true",
+        help="cut touching or overlapping bodies along one another first: their interface is meshed once, shared",
     )
     m.add_argument("--report", help="write a JSON quality report here")
     m.set_defaults(func=_cmd_mesh)

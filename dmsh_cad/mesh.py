@@ -176,13 +176,7 @@ class QuadMesh:
         sj = self.scaled_jacobian()
         if sj.min() <= 0:
             raise MeshingError(f"{int((sj <= 0).sum())} inverted quads (min scaled Jacobian {sj.min():.3g})")
-        used = np.unique(self.quads)
-        p = self.points[used]
-        diag = float(np.linalg.norm(np.ptp(p, axis=0)))
-        tol = 1e-9 * diag if tol is None else tol
-        from scipy.spatial import cKDTree
-
-        pairs = np.array(sorted(cKDTree(p).query_pairs(tol)), dtype=np.int64).reshape(-1, 2)
+        used, pairs, tol = self._close_pairs(tol)
         if len(pairs):
             # separate bodies of an assembly may touch: only nodes of one connected piece count
             from scipy.sparse import coo_matrix
@@ -195,6 +189,25 @@ class QuadMesh:
             if np.any(same):
                 raise MeshingError(f"{int(same.sum())} pairs of distinct nodes closer than {tol:.3g}")
         return self
+
+    def _close_pairs(self, tol: float | None) -> tuple[np.ndarray, np.ndarray, float]:
+        """The used nodes, the pairs (indices into them) closer than ``tol`` (default 1e-9 of
+        the bounding-box diagonal), and the tolerance."""
+        from scipy.spatial import cKDTree
+
+        used = np.unique(self.quads)
+        p = self.points[used]
+        tol = 1e-9 * float(np.linalg.norm(np.ptp(p, axis=0))) if tol is None else tol
+        pairs = np.array(sorted(cKDTree(p).query_pairs(tol)), dtype=np.int64).reshape(-1, 2)
+        return used, pairs, tol
+
+    def coincident_nodes(self, tol: float | None = None) -> int:
+        """How many nodes lie within ``tol`` (default 1e-9 of the bounding-box diagonal) of
+        another node: the interface of touching bodies meshed once per body and left apart
+        (``fragment=True`` in :func:`dmsh_cad.mesh_step` shares it instead). Touching faces whose
+        nodes do not coincide are not counted."""
+        _, pairs, _ = self._close_pairs(tol)
+        return int(len(np.unique(pairs)))
 
     # -- transforms and output --------------------------------------------------------------
     def scaled(self, factor: float) -> QuadMesh:

@@ -292,6 +292,8 @@ def mesh_model(
     mesh = assemble(model, sampling, xyz, pieces, size, errors.skipped if errors.skip else None)
     lap("assemble")
     mesh.info.update(mesh_info)
+    # touching bodies meshed apart (no fragment): their interface nodes coincide, unshared
+    mesh.info["coincident_nodes"] = mesh.coincident_nodes()
     mesh.info["timings"] = lap.timings
     mesh.info["seconds"] = lap.total()
     return mesh
@@ -336,18 +338,26 @@ def _lift_skipping(model, blocks, results, order, xyz, plans, decompose, remesh,
     return blocks2, lifted2
 
 
-def _load_and_mesh(load, size, method, workers, progress, executor="process", decompose="auto", max_quads=MAX_QUADS, on_error="raise") -> QuadMesh:
-    """Load a shape (``load()`` -> TopoDS_Shape), extract it and mesh it; the load time goes
-    into ``info["timings"]``."""
+def _load_and_mesh(load, progress, fragment: bool = False, **options) -> QuadMesh:
+    """Load a shape (``load()`` -> TopoDS_Shape), fragment its bodies if asked, extract it and
+    mesh it with ``options`` (as :func:`mesh_model`); the load and fragment times go into
+    ``info["timings"]``."""
     t = time.perf_counter()
-    model = wrap_occ(lambda: ob.extract_model(load()))
-    t_load = time.perf_counter() - t
-    mesh = _run_with_progress(model, size, method, workers, progress, executor, decompose, max_quads, on_error)
-    mesh.info["timings"] = {"load": t_load, **mesh.info["timings"]}
+    shape = wrap_occ(load)
+    extra = {}
+    if fragment:
+        t_fragment = time.perf_counter()
+        shape = wrap_occ(lambda: ob.fragment(shape))
+        extra["fragment"] = time.perf_counter() - t_fragment
+    model = wrap_occ(lambda: ob.extract_model(shape))
+    timings = {"load": time.perf_counter() - t - extra.get("fragment", 0.0), **extra}
+    mesh = _run_with_progress(model, progress, **options)
+    mesh.info["timings"] = {**timings, **mesh.info["timings"]}
+    mesh.info["fragment"] = bool(fragment)
     return mesh
 
 
-def _run_with_progress(model, size, method, workers, progress, executor, decompose, max_quads=MAX_QUADS, on_error="raise") -> QuadMesh:
+def _run_with_progress(model, progress, **options) -> QuadMesh:
     if progress is True:
         from tqdm import tqdm
 
@@ -358,8 +368,13 @@ def _run_with_progress(model, size, method, workers, progress, executor, decompo
                 bar.n = done
                 bar.refresh()
 
-            return mesh_model(model, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=tick, max_quads=max_quads, on_error=on_error)
-    return mesh_model(model, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=progress or None, max_quads=max_quads, on_error=on_error)
+            return mesh_model(model, progress=tick, **options)
+    return mesh_model(model, progress=progress or None, **options)
+
+
+def _check_fragment(fragment: Any) -> None:
+    if not isinstance(fragment, bool):
+        raise OptionError(f"fragment must be True or False, got {fragment!r}")
 
 
 def _check_size_and_workers(size: Any, workers: Any) -> None:
@@ -390,11 +405,16 @@ def mesh_shape(
     progress: bool | Callable[[int, int], None] = False,
     max_quads: int | None = MAX_QUADS,
     on_error: OnError = "raise",
+    fragment: bool = False,
 ) -> QuadMesh:
     """All-quad surface mesh of a CadQuery Workplane/Shape, a build123d shape or a TopoDS_Shape.
 
     ``progress=True`` shows a tqdm bar; a callable is called as ``progress(done, total)``;
-    ``decompose``, ``max_quads``, ``on_error`` and the rest as in :func:`mesh_model`.
+    ``fragment=True`` first cuts touching and overlapping bodies along one another in the CAD
+    kernel (:func:`occ_bridge.fragment`, Gmsh's ``BooleanFragments``), so that a face two bodies
+    share is meshed once, with shared nodes; without it such an interface is meshed once per
+    body and ``info["coincident_nodes"]`` counts the nodes left apart on it. ``decompose``,
+    ``max_quads``, ``on_error`` and the rest as in :func:`mesh_model`.
 
     Raises:
         OptionError: ``size`` not a number > 0, ``workers`` not a whole number >= 1, an
@@ -403,7 +423,8 @@ def mesh_shape(
     _check_size_and_workers(size, workers)
     check_max_quads(max_quads)
     check_on_error(on_error)
-    return _load_and_mesh(lambda: ob.load_shape(obj), size, method, workers, progress, executor, decompose, max_quads, on_error)
+    _check_fragment(fragment)
+    return _load_and_mesh(lambda: ob.load_shape(obj), progress, fragment, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error)
 
 
 def mesh_step(
@@ -417,12 +438,14 @@ def mesh_step(
     progress: bool | Callable[[int, int], None] = False,
     max_quads: int | None = MAX_QUADS,
     on_error: OnError = "raise",
+    fragment: bool = False,
 ) -> QuadMesh:
     """All-quad surface mesh of every face of a STEP file.
 
     Returns a :class:`QuadMesh` with ``face_ids`` (the CAD face of each quad, in
     ``TopExp.MapShapes`` order) and ``info`` (per block: face, how it was made, method,
-    quads, quality, time; per stage timings). Options as in :func:`mesh_model`.
+    quads, quality, time; per stage timings). ``fragment`` as in :func:`mesh_shape`, the other
+    options as in :func:`mesh_model`.
 
     Raises:
         OptionError: ``path`` not a path, ``size`` not a number > 0, ``workers`` not a whole
@@ -436,6 +459,7 @@ def mesh_step(
     _check_size_and_workers(size, workers)
     check_max_quads(max_quads)
     check_on_error(on_error)
+    _check_fragment(fragment)
     if Path(path).is_dir():
         raise GeometryError(f"{path} is a folder, not a STEP file")
-    return _load_and_mesh(lambda: ob.load_step(path), size, method, workers, progress, executor, decompose, max_quads, on_error)
+    return _load_and_mesh(lambda: ob.load_step(path), progress, fragment, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error)

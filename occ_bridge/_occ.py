@@ -20,6 +20,7 @@ __all__ = [
     "OccError",
     "load_step",
     "load_shape",
+    "fragment",
     "extract_model",
     "sample_edge",
     "face_uv_loops",
@@ -97,6 +98,55 @@ def load_shape(obj: Any):
     if shape is None or shape.IsNull():
         raise OccError("the shape is empty")
     return shape
+
+
+def _bodies(shape) -> list:
+    """The pieces of ``shape`` a Boolean fragment works on: its solids, the shells that belong
+    to no solid and the faces that belong to no shell."""
+    from OCP.TopAbs import TopAbs_FACE, TopAbs_SHELL, TopAbs_SOLID
+    from OCP.TopExp import TopExp_Explorer
+
+    pieces = []
+    for kind, above in ((TopAbs_SOLID, None), (TopAbs_SHELL, TopAbs_SOLID), (TopAbs_FACE, TopAbs_SHELL)):
+        ex = TopExp_Explorer(shape, kind) if above is None else TopExp_Explorer(shape, kind, above)
+        while ex.More():
+            pieces.append(ex.Current())
+            ex.Next()
+    return pieces
+
+
+def fragment(shape, tolerance: float = 0.0):
+    """Touching and overlapping bodies of ``shape`` cut along one another by the kernel's
+    general fuse (``BRepAlgoAPI_BuilderAlgo``, what Gmsh's ``BooleanFragments`` does): a face
+    two solids share comes back as one face of both, so it is meshed once and its nodes are
+    shared. ``tolerance`` > 0 also joins bodies that gap or overlap by up to that distance (the
+    fuzzy option). A shape of one body comes back as it is.
+
+    Raises:
+        OccError: the kernel reports an error in the fuse.
+    """
+    from OCP.BRepAlgoAPI import BRepAlgoAPI_BuilderAlgo
+    from OCP.TopTools import TopTools_ListOfShape
+
+    pieces = _bodies(shape)
+    if len(pieces) < 2:
+        return shape
+    args = TopTools_ListOfShape()
+    for piece in pieces:
+        args.Append(piece)
+    fuse = BRepAlgoAPI_BuilderAlgo()
+    fuse.SetArguments(args)
+    fuse.SetRunParallel(False)  # the pipeline runs its own workers
+    fuse.SetNonDestructive(True)  # the caller's shape is left as it was
+    if tolerance > 0:
+        fuse.SetFuzzyValue(float(tolerance))
+    fuse.Build()
+    if not fuse.IsDone():
+        raise OccError(f"the fragment of {len(pieces)} bodies failed in the CAD kernel")
+    out = fuse.Shape()
+    if out is None or out.IsNull():
+        raise OccError("the fragment of the bodies is empty")
+    return out
 
 
 def _index_map(shape, kind):
