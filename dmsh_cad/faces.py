@@ -71,11 +71,18 @@ class FacePlan:
 
 
 def wrap_occ(fn: Callable):
-    """Call ``fn()``, turning a kernel failure into a :class:`GeometryError`."""
+    """Call ``fn()``, turning a kernel failure into a :class:`GeometryError`: our
+    :class:`occ_bridge.OccError`, and the kernel's own exceptions (``Standard_Failure`` and the
+    rest, which OCP raises as plain ``Exception`` subclasses of its modules; a damaged file's
+    curves raise ``Standard_ConstructionError`` when the shape is walked)."""
     try:
         return fn()
     except ob.OccError as exc:
         raise GeometryError(str(exc)) from exc
+    except Exception as exc:
+        if not type(exc).__module__.startswith("OCP"):
+            raise
+        raise GeometryError(f"the CAD kernel failed: {type(exc).__name__}: {exc}") from exc
 
 
 def plane_frame(n: np.ndarray) -> np.ndarray:
@@ -308,6 +315,8 @@ def plan_face(model: ob.BRepModel, face: int, sampling: EdgeSampling, size: floa
         base: the index its virtual nodes start from (the virtual nodes of earlier faces).
     """
     f = model.faces[face]
+    if not f.wires:  # an unbounded face (a damaged file's: its edges are gone)
+        raise GeometryError(f"face {face} ({f.surface}) has no boundary")
     loops = ob.face_uv_loops(model, face, sampling.params)
     if is_closed_face(model, face):
         return closed_plan(model, sampling, face, loops, size, base)

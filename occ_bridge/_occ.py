@@ -8,6 +8,7 @@ normal is ``Su x Sv`` and :attr:`FaceData.reversed` says when the outward normal
 
 from __future__ import annotations
 
+import os
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -51,11 +52,18 @@ _SURF = {
 }
 
 
-def load_step(path: str | PathLike):
-    """Read a STEP file into one ``TopoDS_Shape`` (all roots, as a compound when several)."""
-    from OCP.IFSelect import IFSelect_RetDone
-    from OCP.STEPControl import STEPControl_Reader
+def load_step(path: str | PathLike, *, isolated: bool = True):
+    """Read a STEP file into one ``TopoDS_Shape`` (all roots, as a compound when several).
 
+    A damaged file can crash the kernel's reader outright (a segmentation fault in the
+    transfer of a file with missing or garbled entities). With ``isolated`` (the default, where
+    the system can fork) the file is read and transferred in a forked child, which hands the
+    shape back in OCC's exact binary format (``BinTools``; a few milliseconds even for large
+    parts), so such a crash becomes an :class:`OccError` here, not the death of the caller.
+
+    Raises:
+        OccError: no such file, not STEP, unreadable, no shape in it, or the reader crashed.
+    """
     path = Path(path)
     if not path.is_file():
         raise OccError(f"no such file: {path}")
@@ -63,12 +71,80 @@ def load_step(path: str | PathLike):
         head = fh.read(64)
     if b"ISO-10303-21" not in head:
         raise OccError(f"{path.name} is not a STEP file (no ISO-10303-21 header)")
+    if isolated and hasattr(os, "fork"):
+        return _read_step_isolated(path)
+    return _read_step(path)
+
+
+def _read_step(path: Path):
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.STEPControl import STEPControl_Reader
+
     reader = STEPControl_Reader()
     if reader.ReadFile(str(path)) != IFSelect_RetDone:
         raise OccError(f"cannot read {path.name} as STEP")
     reader.TransferRoots()
     shape = reader.OneShape()
     if shape is None or shape.IsNull():
+        raise OccError(f"{path.name} holds no shape")
+    return shape
+
+
+def _read_step_to(path: str, out: str) -> None:
+    """The forked child's work: read ``path``, write the shape to ``out`` (BinTools) or the
+    reason it cannot to ``out + ".error"``; never a traceback (the parent says what happened)."""
+    code = 0
+    try:
+        # the reader's own messages (shape fixes that failed, in colour) go to stdout: the
+        # parent reports what matters in one line
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+        from OCP.BinTools import BinTools
+
+        if not BinTools.Write_s(_read_step(Path(path)), out + ".part"):
+            raise OccError(f"cannot hand the shape of {Path(path).name} back from the reader")
+        os.replace(out + ".part", out)
+    except BaseException as exc:  # noqa: BLE001 - reported to the parent, which raises it
+        code = 130 if isinstance(exc, KeyboardInterrupt) else 1
+        try:
+            Path(out + ".error").write_text(str(exc) if isinstance(exc, OccError) else f"{type(exc).__name__}: {exc}")
+        except OSError:
+            pass
+    finally:
+        os._exit(code)  # nothing of the parent's (atexit, pools, buffers) runs in the child
+
+
+def _read_step_isolated(path: Path):
+    import multiprocessing
+    import signal
+    import tempfile
+
+    from OCP.BinTools import BinTools
+    from OCP.TopoDS import TopoDS_Shape
+
+    with tempfile.TemporaryDirectory(prefix="dmsh_cad-step.") as folder:
+        out = os.path.join(folder, "shape.bin")
+        child = multiprocessing.get_context("fork").Process(
+            target=_read_step_to, args=(str(path), out), daemon=True
+        )
+        child.start()
+        try:
+            child.join()
+        finally:
+            if child.is_alive():  # interrupted while it reads: it goes with us
+                child.kill()
+                child.join()
+        if child.exitcode == 130:
+            raise KeyboardInterrupt
+        if os.path.exists(out + ".error"):
+            raise OccError(Path(out + ".error").read_text())
+        if child.exitcode != 0 or not os.path.exists(out):
+            code = child.exitcode
+            how = f"signal {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit code {code}"
+            raise OccError(f"the CAD kernel crashed reading {path.name} ({how}): the file is damaged")
+        shape = TopoDS_Shape()
+        BinTools.Read_s(shape, out)
+    if shape.IsNull():
         raise OccError(f"{path.name} holds no shape")
     return shape
 
