@@ -1,4 +1,6 @@
-"""Train the agents.  ``python -m agents.train mesher [--options]``
+"""Train the agents.  ``python -m agents.train mesher|hole [--options]``
+
+(The hole agent's training is :mod:`agents.hole.train`.)
 
 The meshing agent (paper section 3.3), one readable loop in the CleanRL manner:
 
@@ -361,9 +363,13 @@ def _checkpoint(run: Path, agent, replay, rng, env, pool, state) -> None:
 
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] not in ("mesher",):
-        print("usage: python -m agents.train mesher [--options]  (see --help)", file=sys.stderr)
+    if not argv or argv[0] not in ("mesher", "hole"):
+        print("usage: python -m agents.train mesher|hole [--options]  (see --help)", file=sys.stderr)
         return 2
+    if argv[0] == "hole":
+        from agents.hole.train import main as hole_main
+
+        return hole_main(argv[1:])
     args = _parse(MesherArgs, argv[1:])
     train_mesher(args)
     return 0

@@ -1,0 +1,265 @@
+"""Train the hole-decomposition agent: ``python -m agents.train hole [--options]``.
+
+Stable-Baselines3's ``SAC`` (paper section 5.2) on :class:`agents.envs.hole_env.HoleEnv` with
+the dual-stream CNN encoder of :mod:`agents.hole.networks` as the features extractor (actor and
+critic each with their own instance), automatic entropy tuning, Polyak targets. Domains are
+generated afresh at every reset (:func:`agents.hole.domains.generated_domain`, seeded by the
+env's generator); the corpus's holed faces and the generator seed of the evaluation
+(:data:`HELD_OUT_SEED`) are never trained on.
+
+Beyond the paper, measured as an ablation: a warm start by behaviour cloning from the geometric
+chooser (``--bc-demo-steps`` expert transitions put into the replay buffer, then ``--bc-steps``
+gradient steps of the actor's deterministic action towards the chooser's; ``learning_starts``
+is then 0, so SAC goes on from the cloned policy instead of from random actions).
+
+Resumable: a checkpoint (the model with its optimisers and temperature, the replay buffer, the
+counters and the wall time spent) is written every ``--ckpt-every`` steps and when ``--max-wall``
+seconds are spent; ``--resume`` continues from it (the same networks, buffer and counters; the
+random streams are re-seeded from the step count, so a resumed run is not bit-identical to an
+uninterrupted one). TensorBoard logs go to ``RUN/tb``; ``RUN/progress.csv`` has the periodic
+validation (deterministic policy on :data:`VALIDATION_SEED` domains: mean return, success,
+holes cut), and the actor with the best validation return is kept as ``RUN/hole.pt`` (+ card).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+VALIDATION_SEED = 777
+"""Generator seed of the validation domains used to pick the checkpoint (not the held-out set)."""
+HELD_OUT_SEED = 2024
+"""Generator seed of the held-out evaluation domains (:mod:`agents.evaluate`): never trained on."""
+
+
+@dataclass
+class HoleArgs:
+    run_dir: str = "runs/hole"
+    seed: int = 1
+    total_steps: int = 40_000
+    image_size: int = 64
+    channels: str = "16,32,32"
+    features_dim: int = 256
+    batch_size: int = 64
+    buffer_size: int = 50_000
+    learning_starts: int = 1_000
+    gamma: float = 0.95
+    tau: float = 0.005
+    lr: float = 3e-4
+    bc_demo_steps: int = 0
+    bc_steps: int = 0
+    ckpt_every: int = 5_000
+    eval_every: int = 2_500
+    eval_domains: int = 24
+    threads: int = 1
+    max_wall: float = 0.0
+    resume: bool = False
+
+
+def _parse(argv) -> HoleArgs:
+    p = argparse.ArgumentParser(prog="python -m agents.train hole", description=__doc__.split("\n")[0])
+    for f in dataclasses.fields(HoleArgs):
+        name = "--" + f.name.replace("_", "-")
+        if f.type in ("bool", bool):
+            p.add_argument(name, action="store_true", default=f.default)
+        else:
+            typ = {"int": int, "float": float, "str": str}[f.type if isinstance(f.type, str) else f.type.__name__]
+            p.add_argument(name, type=typ, default=f.default)
+    return HoleArgs(**vars(p.parse_args(argv)))
+
+
+def config_of(args: HoleArgs):
+    from agents.hole.networks import HoleConfig
+
+    return HoleConfig(
+        image_size=args.image_size,
+        channels=tuple(int(c) for c in args.channels.split(",")),
+        features_dim=args.features_dim,
+        net_arch=(256, 256),
+    )
+
+
+def make_env(args: HoleArgs, seed: int):
+    from stable_baselines3.common.monitor import Monitor
+
+    from agents.envs.hole_env import HoleEnv
+
+    env = Monitor(HoleEnv(image_size=args.image_size))
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    return env
+
+
+def play(env, act, domains) -> dict:
+    """Episodes of ``act(obs, env) -> action`` on ``domains``: mean return, success share, holes
+    cut per domain, steps."""
+    rets, wins, cut, steps = [], [], [], []
+    for d in domains:
+        obs, info = env.reset(options={"domain": d})
+        ret, done, n = 0.0, False, 0
+        while not done:
+            obs, r, term, trunc, info = env.step(act(obs, env))
+            ret, n, done = ret + r, n + 1, term or trunc
+        rets.append(ret)
+        wins.append(info["success"])
+        cut.append(d.n_holes - info["holes_left"])
+        steps.append(n)
+    return {"return": float(np.mean(rets)), "success": float(np.mean(wins)),
+            "holes_cut": float(np.mean(cut)), "episode_steps": float(np.mean(steps))}
+
+
+def _validation(args: HoleArgs):
+    from agents.envs.hole_env import HoleEnv
+    from agents.hole.domains import generated_domains
+
+    return HoleEnv(image_size=args.image_size), generated_domains(VALIDATION_SEED, args.eval_domains)
+
+
+def collect_demos(model, env, n_steps: int) -> int:
+    """Play the geometric chooser for ``n_steps`` steps into the model's replay buffer."""
+    obs, _ = env.reset()
+    for _ in range(n_steps):
+        a = env.unwrapped.expert_action()
+        nxt, r, term, trunc, info = env.step(a)
+        model.replay_buffer.add(obs[None], nxt[None], a[None], np.array([r]), np.array([term]), [dict(info, **{"TimeLimit.truncated": trunc})])
+        obs = nxt
+        if term or trunc:
+            obs, _ = env.reset()
+    return n_steps
+
+
+def behaviour_clone(model, steps: int, batch: int) -> list[float]:
+    """``steps`` Adam steps of the actor's deterministic action towards the demonstrations'."""
+    import torch
+
+    losses = []
+    actor = model.actor
+    for _ in range(steps):
+        data = model.replay_buffer.sample(batch)
+        a = actor(data.observations, deterministic=True)
+        loss = torch.nn.functional.mse_loss(a, data.actions)
+        actor.optimizer.zero_grad()
+        loss.backward()
+        actor.optimizer.step()
+        losses.append(float(loss.detach()))
+    return losses
+
+
+def train_hole(args: HoleArgs) -> Path:
+    import torch
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.utils import set_random_seed
+
+    from agents.hole.networks import DualViewEncoder, save_actor
+
+    torch.set_num_threads(args.threads)
+    run = Path(args.run_dir)
+    ckpt = run / "checkpoint"
+    meta_path = ckpt / "meta.json"
+    config = config_of(args)
+    resumed = args.resume and meta_path.exists()
+    meta = json.loads(meta_path.read_text()) if resumed else {"wall_s": 0.0, "best_return": -1e9, "bc": None}
+    set_random_seed(args.seed + (meta.get("steps", 0) if resumed else 0))
+    env = make_env(args, args.seed + (meta.get("steps", 0) if resumed else 0))
+    run.mkdir(parents=True, exist_ok=True)
+    if resumed:
+        model = SAC.load(ckpt / "model.zip", env=env, device="cpu", tensorboard_log=str(run / "tb"))
+        model.load_replay_buffer(ckpt / "replay.pkl")
+    else:
+        model = SAC(
+            "CnnPolicy", env, learning_rate=args.lr, buffer_size=args.buffer_size,
+            learning_starts=0 if args.bc_steps else args.learning_starts, batch_size=args.batch_size,
+            tau=args.tau, gamma=args.gamma, train_freq=1, gradient_steps=1, ent_coef="auto",
+            policy_kwargs=dict(
+                features_extractor_class=DualViewEncoder,
+                features_extractor_kwargs=dict(features_dim=config.features_dim, channels=config.channels),
+                net_arch=list(config.net_arch), share_features_extractor=False, normalize_images=False,
+            ),
+            tensorboard_log=str(run / "tb"), seed=args.seed, device="cpu", verbose=0,
+        )
+        if args.bc_demo_steps:
+            t = time.perf_counter()
+            collect_demos(model, env, args.bc_demo_steps)
+            losses = behaviour_clone(model, args.bc_steps, args.batch_size) if args.bc_steps else []
+            meta["bc"] = {"demo_steps": args.bc_demo_steps, "bc_steps": args.bc_steps,
+                          "final_loss": float(np.mean(losses[-50:])) if losses else None,
+                          "seconds": time.perf_counter() - t}
+            print(f"behaviour cloning: {meta['bc']}", flush=True)
+    val_env, val_domains = _validation(args)
+    progress = run / "progress.csv"
+    t0 = time.perf_counter()
+    wall0 = meta["wall_s"]
+
+    def act_det(obs, _env):
+        a, _ = model.predict(obs, deterministic=True)
+        return a
+
+    def checkpoint():
+        ckpt.mkdir(parents=True, exist_ok=True)
+        model.save(ckpt / "model.tmp.zip")
+        (ckpt / "model.tmp.zip").replace(ckpt / "model.zip")
+        model.save_replay_buffer(ckpt / "replay.tmp.pkl")
+        (ckpt / "replay.tmp.pkl").replace(ckpt / "replay.pkl")
+        meta.update(steps=int(model.num_timesteps), wall_s=wall0 + time.perf_counter() - t0)
+        (ckpt / "meta.json.tmp").write_text(json.dumps(meta, indent=2))
+        (ckpt / "meta.json.tmp").replace(meta_path)
+
+    def card(score: dict) -> dict:
+        return {
+            "name": "dmsh-cad hole-decomposition agent (SAC, dual-view CNN)",
+            "trained_by": f"python -m agents.train hole --run-dir {args.run_dir} --seed {args.seed} "
+                          f"--total-steps {args.total_steps} --bc-demo-steps {args.bc_demo_steps} "
+                          f"--bc-steps {args.bc_steps} --image-size {args.image_size} --batch-size {args.batch_size}",
+            "steps": int(model.num_timesteps), "seed": args.seed,
+            "wall_s": wall0 + time.perf_counter() - t0,
+            "machine": f"CPU, {args.threads} training thread(s), no GPU",
+            "actor_parameters": sum(p.numel() for p in model.actor.parameters()),
+            "critic_parameters": sum(p.numel() for p in model.critic.parameters()),
+            "args": dataclasses.asdict(args), "behaviour_cloning": meta.get("bc"),
+            "validation": score,
+        }
+
+    class Hooks(BaseCallback):
+        def _on_step(self) -> bool:
+            n = self.model.num_timesteps
+            if n % args.eval_every == 0:
+                score = play(val_env, act_det, val_domains)
+                for k, v in score.items():
+                    self.logger.record(f"validation/{k}", v)
+                new = not progress.exists()
+                with open(progress, "a", newline="") as fh:
+                    w = csv.writer(fh)
+                    if new:
+                        w.writerow(["steps", "wall_s", *score])
+                    w.writerow([n, round(wall0 + time.perf_counter() - t0, 1), *(round(v, 4) for v in score.values())])
+                print(f"{n} steps {wall0 + time.perf_counter() - t0:.0f} s validation {score}", flush=True)
+                if score["return"] > meta["best_return"]:
+                    meta["best_return"] = score["return"]
+                    save_actor(self.model.actor.state_dict(), run / "hole.pt", config, card(score))
+            if n % args.ckpt_every == 0:
+                checkpoint()
+            if args.max_wall and wall0 + time.perf_counter() - t0 > args.max_wall:
+                print(f"max wall time reached at {n} steps", flush=True)
+                return False
+            return True
+
+    left = args.total_steps - model.num_timesteps
+    if left > 0:
+        model.learn(total_timesteps=left, callback=Hooks(), reset_num_timesteps=not resumed,
+                    tb_log_name="sac", log_interval=10)
+    checkpoint()
+    save_actor(model.actor.state_dict(), run / "last.pt", config, card(play(val_env, act_det, val_domains)))
+    return run / "hole.pt"
+
+
+def main(argv) -> int:
+    train_hole(_parse(argv))
+    return 0

@@ -1,0 +1,89 @@
+"""The hole agent's training (agents.hole.train): a short real run with the warm start,
+stopped and resumed; the shipped-actor rebuild (HolePolicy) acts as SB3's own actor does."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch
+
+pytest.importorskip("stable_baselines3")
+
+from agents.envs.hole_env import HoleEnv  # noqa: E402
+from agents.hole.domains import generated_domains  # noqa: E402
+from agents.hole.networks import HoleActor, HoleConfig, HolePolicy  # noqa: E402
+from agents.hole.train import HoleArgs, behaviour_clone, train_hole  # noqa: E402
+
+
+def small(tmp_path, **kw) -> HoleArgs:
+    base = dict(
+        run_dir=str(tmp_path / "run"), total_steps=24, image_size=32, channels="4,8,8",
+        features_dim=32, batch_size=8, buffer_size=500, learning_starts=8, eval_every=12,
+        ckpt_every=12, eval_domains=2, bc_demo_steps=16, bc_steps=5,
+    )
+    base.update(kw)
+    return HoleArgs(**base)
+
+
+def test_a_run_checkpoints_resumes_and_ships_an_actor_that_acts_like_sb3s(tmp_path):
+    from stable_baselines3 import SAC
+
+    args = small(tmp_path)
+    train_hole(args)
+    run = tmp_path / "run"
+    meta = json.loads((run / "checkpoint" / "meta.json").read_text())
+    assert meta["steps"] == 24 and meta["bc"]["demo_steps"] == 16
+    rows = list(csv.DictReader(open(run / "progress.csv")))
+    assert [int(r["steps"]) for r in rows] == [12, 24]
+    # resumed: the same model and buffer go on to 36 steps
+    train_hole(small(tmp_path, total_steps=36, resume=True))
+    meta = json.loads((run / "checkpoint" / "meta.json").read_text())
+    assert meta["steps"] == 36 and meta["wall_s"] > 0
+    assert [int(r["steps"]) for r in csv.DictReader(open(run / "progress.csv"))] == [12, 24, 36]
+    model = SAC.load(run / "checkpoint" / "model.zip", device="cpu")
+    card = json.loads((run / "last.json").read_text())
+    assert card["steps"] == 36 and card["config"]["image_size"] == 32
+    # the rebuilt actor gives SB3's deterministic action for the same observation
+    policy = HolePolicy.load(run / "last.pt")
+    env = HoleEnv(image_size=32)
+    for d in generated_domains(5, 3):
+        obs, _ = env.reset(options={"domain": d})
+        ours = policy.act(obs)
+        theirs, _ = model.predict(obs, deterministic=True)
+        np.testing.assert_allclose(ours, theirs, atol=1e-5)
+        assert policy.act(obs, deterministic=False, n=4).shape == (4, 2)
+
+
+def test_behaviour_cloning_moves_the_actor_to_the_chooser(tmp_path):
+    from stable_baselines3 import SAC
+
+    from agents.hole.networks import DualViewEncoder
+    from agents.hole.train import collect_demos, make_env
+
+    args = small(tmp_path)
+    env = make_env(args, 0)
+    model = SAC("CnnPolicy", env, buffer_size=200, batch_size=16, device="cpu", seed=0,
+                policy_kwargs=dict(features_extractor_class=DualViewEncoder,
+                                   features_extractor_kwargs=dict(features_dim=32, channels=(4, 8, 8)),
+                                   net_arch=[32, 32], share_features_extractor=False, normalize_images=False))
+    collect_demos(model, env, 64)
+    losses = behaviour_clone(model, 150, 16)
+    assert np.mean(losses[-10:]) < 0.5 * np.mean(losses[:10])
+
+
+def test_a_random_actor_round_trips_through_its_file(tmp_path):
+    from agents.hole.networks import save_actor
+
+    config = HoleConfig(image_size=32, channels=(4, 8, 8), features_dim=32, net_arch=(16,))
+    torch.manual_seed(0)
+    actor = HoleActor(config)
+    save_actor(actor.state_dict(), tmp_path / "hole.pt", config, {"name": "test"})
+    back = HolePolicy.load(tmp_path / "hole.pt")
+    obs = (np.random.default_rng(0).random((2, 32, 32)) > 0.5).astype(np.uint8)
+    with torch.no_grad():
+        want = actor(torch.as_tensor(obs[None]), deterministic=True).numpy()[0]
+    np.testing.assert_allclose(back.act(obs), want, atol=1e-6)
+    assert np.all(np.abs(back.act(obs)) <= 1)
