@@ -44,13 +44,64 @@ def _thickness(model: BRepModel, pts: dict[int, np.ndarray], size: float) -> dic
         tree = cKDTree(P)
         k = min(len(P), 48)
         for e in es:
-            v = set(model.edges[e].vertices)
+            v = _near_vertices(model, pts, es, e, size)
             d, j = tree.query(pts[e], k=k)
             d, j = np.atleast_2d(d), np.atleast_2d(j)
             other = lab[j]
             ok = np.array([[o != e and not (v & set(model.edges[o].vertices)) for o in row] for row in other])
             out[e] = np.minimum(out[e], np.where(ok, d, np.inf).min(axis=1))
     return out
+
+
+#: an edge shorter than this share of the size, met tangentially at both ends, joins its two
+#: neighbours (:func:`_near_vertices`)
+SHORT_LINK = 0.25
+#: the most a wire may turn where such a short edge meets its neighbours
+SMOOTH_TURN = np.deg2rad(20.0)
+
+
+def _leaving(p: np.ndarray, at: np.ndarray) -> np.ndarray | None:
+    """The unit direction polyline ``p`` leaves its end nearer ``at`` in."""
+    if len(p) < 2:
+        return None
+    d = p[1] - p[0] if np.linalg.norm(p[0] - at) <= np.linalg.norm(p[-1] - at) else p[-2] - p[-1]
+    n = np.linalg.norm(d)
+    return d / n if n > 0 else None
+
+
+def _smooth_link(pts, short: int, other: int, at: np.ndarray) -> bool:
+    """Whether the wire goes straight on (within SMOOTH_TURN) from edge ``other`` into the
+    short edge ``short`` at the point ``at``."""
+    a, b = _leaving(pts[short], at), _leaving(pts[other], at)
+    return a is not None and b is not None and float(a @ b) < -np.cos(SMOOTH_TURN)
+
+
+def _near_vertices(model: BRepModel, pts, es, e: int, size: float) -> set[int]:
+    """The vertices of edge ``e``, and the far vertex of any short edge of the face (shorter
+    than ``SHORT_LINK * size``) that touches it and that the wire crosses without turning at
+    either end: two fillet arcs on either side of a 0.02 flat meet, in effect, and their
+    nearness is no thickness. (A thin wall's short end turns the wire twice by 90 degrees:
+    its sides stay thin.)"""
+    v = set(model.edges[e].vertices)
+    for o in es:
+        ov = set(model.edges[o].vertices)
+        shared = ov & v
+        if o == e or not shared or model.edges[o].length >= SHORT_LINK * size or len(ov) != 2:
+            continue
+        p = pts[o]
+        ends = (p[0], p[-1])
+        if not all(
+            any(_smooth_link(pts, o, n, at) for n in es if n != o and set(model.edges[n].vertices) & ov and _touches(pts[n], at))
+            for at in ends
+        ):
+            continue
+        v |= ov
+    return v
+
+
+def _touches(p: np.ndarray, at: np.ndarray, tol: float = 1e-9) -> bool:
+    scale = max(1.0, float(np.abs(at).max()))
+    return min(np.linalg.norm(p[0] - at), np.linalg.norm(p[-1] - at)) <= tol * scale * 1e3
 
 
 def sheet_edge(model: BRepModel, f, size: float) -> bool:

@@ -24,15 +24,12 @@ def area(wp) -> float:
     "make, size",
     [
         (lambda: cq.Workplane().box(100, 100, 0.01), 5.0),  # sheet: 321,600 quads before
-        # 0.02-wide flats between the fillets are sheet edges, but the caps' arcs on either side
-        # of a 0.02 flat are 0.02 apart: measured as thin, they refine the fillet bands (5.7x).
-        # A rule counting only points far apart along the wire fixed it and coarsened the M6
-        # screw's threads (irregular 0.120 -> 0.152): not taken
-        pytest.param(
-            lambda: cq.Workplane().box(10, 10, 10).edges("|Z").fillet(4.99),
-            0.7,
-            marks=pytest.mark.xfail(strict=True, reason="the caps' arcs across a 0.02 flat count as thin"),
-        ),
+        # 0.02-wide flats between the fillets are sheet edges, and the caps' arcs on either side
+        # of a 0.02 flat, 0.02 apart there, meet through it without turning: no thickness
+        # (5.7x the quads before the smooth short-link rule)
+        (lambda: cq.Workplane().box(10, 10, 10).edges("|Z").fillet(4.99), 0.7),
+        # the issue's case: one 4.99 fillet on a 10 mm edge, at the default size
+        (lambda: cq.Workplane().box(10, 10, 10).edges("|Z and >X and >Y").fillet(4.99), None),
         # a bent sheet 0.15 thick: its two L-shaped profile faces are strips of six edges, not
         # sheet edges, so their width still refines the long edges (14x): not solved yet
         pytest.param(
@@ -41,13 +38,13 @@ def area(wp) -> float:
             marks=pytest.mark.xfail(strict=True, reason="L-shaped profile strips still refine by their width"),
         ),
     ],
-    ids=["plate-0.01", "fillets-4.99", "bent-sheet-0.15"],
+    ids=["plate-0.01", "fillets-4.99", "one-fillet-4.99", "bent-sheet-0.15"],
 )
 def test_thin_parts_get_about_area_over_size_squared_quads(make, size):
     wp = make()
     mesh = mesh_shape(wp, size=size, workers=1)
     mesh.validate(closed=True)
-    expected = area(wp) / size**2
+    expected = area(wp) / (size or model_of(wp).diagonal / 25) ** 2  # the default size
     assert 0.5 * expected <= len(mesh.quads) <= 2.0 * expected
     assert mesh.quality()["min"] > 0.3
 
@@ -86,3 +83,25 @@ def test_sheet_edges_stay_whole_and_are_meshed_as_one_row():
     for b in mesh.info["blocks"]:
         if b["face"] in sheets:
             assert b["method"] == "mapped" and b["min_quality_3d"] > 0.9
+
+
+def test_a_thin_rib_capped_by_a_short_edge_is_still_thin():
+    # a T profile whose rib is 0.3 wide: the rib's sides meet its 0.3 cap at right angles, so
+    # the cap joins nothing (unlike a flat between two tangent fillet arcs) and the rib is thin
+    rib = cq.Workplane().polyline(
+        [(0, 0), (20, 0), (20, 10), (10.15, 10), (10.15, 20), (9.85, 20), (9.85, 10), (0, 10)]
+    ).close().extrude(5)
+    m = model_of(rib)
+    pts = {e.index: ob.sample_edge(m, e.index, 64)[1] for e in m.edges if not e.degenerate}
+    thick = _thickness(m, pts, 2.0)
+    sides = [e.index for e in m.edges if e.length == pytest.approx(10) and abs(pts[e.index][:, 0].mean() - 10) < 0.2]
+    assert len(sides) >= 2
+    assert max(thick[e].min() for e in sides) == pytest.approx(0.3, abs=0.05)
+
+
+def test_fillet_arcs_either_side_of_a_short_flat_are_not_thin():
+    m = model_of(cq.Workplane().box(10, 10, 10).edges("|Z").fillet(4.99))
+    pts = {e.index: ob.sample_edge(m, e.index, 64)[1] for e in m.edges if not e.degenerate}
+    thick = _thickness(m, pts, 0.7)
+    arcs = [e.index for e in m.edges if e.length > 7]  # the quarter circles of the caps
+    assert arcs and min(thick[e].min() for e in arcs) > 1.0
