@@ -1,4 +1,5 @@
 """Evaluate a trained agent.  ``python -m agents.evaluate mesher [--domains DIR] [--weights W]``
+(the hole agent: ``python -m agents.evaluate hole [--options]``, :mod:`agents.hole.evaluate`)
 
 For the meshing agent: every held-out FreeMesh-RL domain (:data:`agents.mesher.domains.HELD_OUT`;
 ``--all`` takes every domain of ``DIR``), meshed by the agent alone (no fallback: deterministic
@@ -116,8 +117,12 @@ def _fmt(r):
 
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "hole":
+        from agents.hole.evaluate import main as main_hole
+
+        return main_hole(argv[1:])
     if not argv or argv[0] != "mesher":
-        print("usage: python -m agents.evaluate mesher [--domains DIR] [--weights W]", file=sys.stderr)
+        print("usage: python -m agents.evaluate mesher|hole [--options]", file=sys.stderr)
         return 2
     p = argparse.ArgumentParser(prog="python -m agents.evaluate mesher")
     p.add_argument("--domains", default=None, help="folder of JSON domains (default ../shared/domains)")

@@ -267,7 +267,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     m.add_argument(
         "--decompose", default="auto", choices=DECOMPOSE_NAMES,
-        help="cut faces (or a 2D domain) into blocks: auto = geometric for now; none = no cuts",
+        help="cut faces (or a 2D domain) into blocks: auto = geometric for now; agent = holes cut "
+        "by the hole agent (agents/weights/hole.pt, or $DMSH_HOLE_WEIGHTS); none = no cuts",
     )
     m.add_argument(
         "--on-error", default="raise", choices=ON_ERROR_NAMES,

@@ -13,7 +13,9 @@ Decomposition" environments, with a geometric chooser in place of the agents):
 Choosing is kept apart from cutting: ``hole_cut_candidates`` / ``reflex_split_candidates`` score
 the actions of the paper's action spaces on a grid (``evaluate_hole_cut`` / ``evaluate_split``
 score one action, an agent's), ``choose_hole_cut`` / ``choose_split`` is the geometric chooser
-that a learned agent replaces, and ``apply_cuts`` is the one cutting implementation.
+that a learned agent replaces, and ``apply_cuts`` is the one cutting implementation. The hole
+stage asks a :data:`HoleChooser` for each hole's cut (``decompose(..., hole_chooser=...)``):
+:func:`geometric_hole_cut` by default, the hole agent's (:mod:`agents.hole.chooser`) in its place.
 
 Every cut is a straight segment between two existing boundary nodes (a ray's hit snaps to the
 nearer free node of the segment hit); a node ends at most one cut. Lengths are in units of
@@ -22,7 +24,7 @@ nearer free node of the segment hit); a node ends at most one cut. Lengths are i
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
 
@@ -41,6 +43,9 @@ __all__ = [
     "hole_cut_candidates",
     "evaluate_hole_cut",
     "choose_hole_cut",
+    "geometric_hole_cut",
+    "HoleChooser",
+    "next_hole",
     "reflex_split_candidates",
     "evaluate_split",
     "choose_split",
@@ -691,6 +696,47 @@ def choose_hole_cut(candidates: Sequence[HoleCut]) -> HoleCut | None:
     return max(valid, key=lambda c: c.score) if valid else None
 
 
+HoleChooser = Callable[..., "HoleCut | None"]
+"""What the hole stage asks for each hole: ``chooser(points, loops, hole, size, *, used,
+corner) -> HoleCut | None``, the arguments as :func:`hole_cut_candidates` takes them (``used``
+read-only: the stage marks the ends of the cut it makes), the cut to make (valid, of that hole)
+or None: the hole has no cut and stays."""
+
+
+def geometric_hole_cut(
+    points, loops, hole: int, size: float, *, used=None, corner=None
+) -> HoleCut | None:
+    """The geometric chooser as a :data:`HoleChooser`: the best valid candidate of the grid of
+    :data:`N_HOLE_DIRS` ray angles (``choose_hole_cut(hole_cut_candidates(...))``)."""
+    return choose_hole_cut(hole_cut_candidates(points, loops, hole, size, used=used, corner=corner))
+
+
+def next_hole(points, blocks, ident, failed, area) -> tuple[int, int, tuple[int, int]] | None:
+    """The hole the hole stage targets next: the largest by area over all blocks, less those
+    given up.
+
+    Args:
+        points: ``(n, 2)`` float node coordinates.
+        blocks: per block its loops (outer first), node indices.
+        ident: per block a number that names it for as long as it is not cut.
+        failed: keys of the holes given up (see Returns).
+        area: key -> the hole's area, a cache this fills in.
+
+    Returns:
+        ``(block, hole, key)``: the block's index, the hole's index in its loops, and the key
+        ``(ident of the block, the hole's least node)``; None when no hole is left to target.
+    """
+    best = None
+    for b, blk in enumerate(blocks):
+        for hi in range(1, len(blk)):
+            key = (ident[b], int(blk[hi].min()))
+            if key not in area:
+                area[key] = -signed_area(points[blk[hi]])
+            if key not in failed and (best is None or area[key] > best[0]):
+                best = (area[key], b, hi, key)
+    return None if best is None else best[1:]
+
+
 def _splits(points, g: _Geometry, v: int, a0, reflex_angle, *, check_all) -> list[Split]:
     """Score the single-ray splits from node ``v`` at steering actions ``a0``, best first."""
     h, k = g.size, len(a0)
@@ -908,32 +954,21 @@ def apply_cuts(points, loops, cuts: Sequence[Cut]) -> list[Block]:
     return [tuple(blocks[int(k)]) for k in outer]
 
 
-def _cut_holes(points, blocks, kinds, size, used, corner, cuts) -> None:
+def _cut_holes(points, blocks, kinds, size, used, corner, cuts, chooser: HoleChooser) -> None:
     """The hole stage, in place: largest hole first, until no hole left has a valid cut."""
     ident, fresh = list(range(len(blocks))), len(blocks)
     failed: set[tuple[int, int]] = set()  # (block, hole's least node) with no valid cut
-    area = {}
-    theta = 2 * np.pi * np.arange(N_HOLE_DIRS) / N_HOLE_DIRS
-    i, j = np.triu_indices(N_HOLE_DIRS, 1)
-    while True:
-        best = None
-        for b, blk in enumerate(blocks):
-            for hi in range(1, len(blk)):
-                key = (ident[b], int(blk[hi].min()))
-                if key not in area:
-                    area[key] = -signed_area(points[blk[hi]])
-                if key not in failed and (best is None or area[key] > best[0]):
-                    best = (area[key], b, hi, key)
-        if best is None:
-            return
-        _, b, hi, key = best
-        g = _geometry(points, blocks[b], size, used, corner)
-        cut = choose_hole_cut(
-            _hole_cuts(points, g, hi, theta, i, j, check_all=False, keep_all=False)
-        )
+    area: dict[tuple[int, int], float] = {}
+    seen = used.view()
+    seen.setflags(write=False)  # the chooser's view; the stage marks the cut's ends itself
+    while (target := next_hole(points, blocks, ident, failed, area)) is not None:
+        b, hi, key = target
+        cut = chooser(points, blocks[b], hi, size, used=seen, corner=corner)
         if cut is None:
             failed.add(key)
             continue
+        if not (cut.valid and cut.hole == hi):
+            raise OptionError(f"the hole chooser gave a cut that is not a valid cut of hole {hi}")
         children = apply_cuts(points, blocks[b], cut.cuts)
         blocks[b : b + 1] = children
         kinds[b : b + 1] = ["hole cut"] * len(children)
@@ -978,6 +1013,7 @@ def decompose(
     reflex: bool = True,
     reflex_angle: float = REFLEX_ANGLE,
     corner=None,
+    hole_chooser: HoleChooser | None = None,
 ) -> Decomposition:
     """Cut a region into blocks: hole cuts first, then reflex splits.
 
@@ -992,6 +1028,9 @@ def decompose(
         reflex_angle: interior angle (radians, in (pi, 2 pi)) above which a node is split.
         corner: optional ``(n,)`` bool, the nodes that are CAD vertices: cuts may end on them
             but avoid ending within ``CORNER_NEAR`` h of one.
+        hole_chooser: what chooses each hole's cut (a :data:`HoleChooser`; None: the
+            geometric chooser, :func:`geometric_hole_cut`). The reflex splits are always the
+            geometric chooser's.
 
     Returns:
         The cuts in the order made and the blocks. A hole, or a reflex node, without a valid
@@ -1000,7 +1039,8 @@ def decompose(
     Raises:
         GeometryError: points not a finite ``(n, 2)`` array, a loop out of range or wound the
             wrong way.
-        OptionError: size not positive, reflex_angle outside (pi, 2 pi), corner misshapen.
+        OptionError: size not positive, reflex_angle outside (pi, 2 pi), corner misshapen, or
+            a hole chooser that gave an invalid cut.
     """
     points, loops = _inputs(points, loops, size)
     if not np.pi < reflex_angle < 2 * np.pi:
@@ -1012,7 +1052,8 @@ def decompose(
     blocks: list[Block] = [tuple(loops)]
     kinds, cuts = ["whole"], []
     if holes:
-        _cut_holes(points, blocks, kinds, size, used, corner, cuts)
+        chooser = geometric_hole_cut if hole_chooser is None else hole_chooser
+        _cut_holes(points, blocks, kinds, size, used, corner, cuts, chooser)
     if reflex:
         smooth = _smooth_nodes(points, loops, corner)
         done: list[tuple[Block, str]] = []

@@ -39,12 +39,14 @@ from .sizing import node_fractions, sheet_edge, strip_of
 from .submap import eligible_types
 from .unionfind import UnionFind
 
-__all__ = ["Layout", "plan_layout", "apply_layout", "cut_block", "sides_match", "Decompose", "DECOMPOSE_NAMES"]
+__all__ = ["Layout", "plan_layout", "apply_layout", "cut_block", "sides_match", "Decompose", "DECOMPOSE_NAMES", "hole_chooser_for"]
 
 #: "auto": the best decomposition available (the geometric one until the agents ship);
-#: "geometric": hole cuts and reflex splits by the geometric choosers; "none": no cuts (the
-#: counts are still chosen by the integer program, with submapping)
-Decompose = Literal["auto", "geometric", "none"]
+#: "geometric": hole cuts and reflex splits by the geometric choosers; "agent": the hole cuts
+#: by the hole agent (agents/weights/hole.pt, the geometric chooser for a hole where no action
+#: of the agent is valid), the reflex splits geometric; "none": no cuts (the counts are still
+#: chosen by the integer program, with submapping)
+Decompose = Literal["auto", "geometric", "agent", "none"]
 DECOMPOSE_NAMES: tuple[str, ...] = get_args(Decompose)
 #: frames whose blocks may be cut (their inverse is exact and cheap)
 CUT_FRAMES = ("uv", "band")
@@ -181,7 +183,23 @@ def layout_block(model: ob.BRepModel, plan: FacePlan) -> tuple[Block | None, boo
     return b, not any(model.edges[ei].seam for ei, _ in b.keys)
 
 
-def cut_block(points: np.ndarray, loops, h: float, corner: np.ndarray | None = None):
+def hole_chooser_for(decompose: str):
+    """The hole chooser of a ``decompose`` option: the hole agent's for ``"agent"``
+    (:func:`agents.hole.chooser.load_chooser`: the weights of ``$DMSH_HOLE_WEIGHTS``, else
+    ``agents/weights/hole.pt``), None (the geometric chooser) for the others.
+
+    Raises:
+        DependencyMissing: ``"agent"`` and no weights file (its message names the file and the
+            training command).
+    """
+    if decompose != "agent":
+        return None
+    from agents.hole.chooser import load_chooser
+
+    return load_chooser()
+
+
+def cut_block(points: np.ndarray, loops, h: float, corner: np.ndarray | None = None, hole_chooser=None):
     """Hole cuts, then reflex splits of the blocks a submap cannot take (a submapped grid
     handles reflex corners itself, and a split only adds irregular nodes there).
 
@@ -189,11 +207,13 @@ def cut_block(points: np.ndarray, loops, h: float, corner: np.ndarray | None = N
         points: ``(n, 2)`` boundary nodes; ``loops``: outer CCW, holes CW.
         h: the element length the cut rules are measured in.
         corner: ``(n,)`` bool, the nodes reflex splits may start at (CAD vertices).
+        hole_chooser: who chooses the hole cuts (:data:`dmsh_cad.decompose.HoleChooser`;
+            None: the geometric chooser); the reflex splits are the geometric chooser's.
 
     Returns:
         ``(cuts, blocks, kinds)`` as :class:`dmsh_cad.decompose.Decomposition` has them.
     """
-    d = decompose(points, list(loops), h, reflex=False)
+    d = decompose(points, list(loops), h, reflex=False, hole_chooser=hole_chooser)
     cuts, blocks, kinds = list(d.cuts), [], []
     for lps, kind in zip(d.blocks, d.kinds):
         if len(lps) == 1 and eligible_types(points, lps[0]) is None:
@@ -254,11 +274,11 @@ def spacing_at(block: Block) -> np.ndarray:
 
 
 def decompose_block(
-    block: Block, size: float, decomposition: str, cuts: list, counts: np.ndarray, keep: frozenset | None = None
+    block: Block, size: float, decomposition: str, cuts: list, counts: np.ndarray, keep: frozenset | None = None, hole_chooser=None
 ) -> list[SubBlock]:
     """The block's sub-blocks on the fine sampling (its cuts appended to ``cuts`` as
     ``(face, key_a, key_b, ideal count)``); ``keep``: only those cuts (point pairs) of the
-    decomposition are made (see :func:`kept_cuts`)."""
+    decomposition are made (see :func:`kept_cuts`); ``hole_chooser`` as in :func:`cut_block`."""
     h = spacing_at(block)
     if decomposition == "none":
         d_cuts, d_blocks, kinds = (), (block.loops,), ("whole",)
@@ -268,7 +288,7 @@ def decompose_block(
         # near small features; the spacing alone cut more but balanced fewer blocks)
         corner = np.array([j == 0 or j == counts[e] for e, j in block.keys])  # CAD vertices
         rule_h = 0.5 * (size + float(np.median(h)))
-        d_cuts, d_blocks, kinds = cut_block(block.points, block.loops, rule_h, corner)
+        d_cuts, d_blocks, kinds = cut_block(block.points, block.loops, rule_h, corner, hole_chooser)
         if keep is not None:
             d_cuts, d_blocks, kinds = kept_cuts(block.points, block.loops, d_cuts, d_blocks, kinds, keep)
     h_cut = min(size, float(np.median(h)))  # a cut's nodes: the block's spacing, evenly
@@ -326,6 +346,7 @@ def plan_layout(
     decomposition: Decompose = "auto",
     at_least: bool = False,
     strips: tuple[set, np.ndarray] | None = None,
+    hole_chooser=None,
 ) -> Layout:
     """Cuts and corners on the fine sampling, then every count at once (see the module).
 
@@ -338,10 +359,12 @@ def plan_layout(
 
     ``at_least``: the fine counts are the least each piece may have (counts a user gave).
     ``strips``: ``(edges, counts)`` of :func:`dmsh_cad.sizing.match_strip_sides`: those edges
-    (the long sides of thin strips) get at least those counts, evenly spaced."""
+    (the long sides of thin strips) get at least those counts, evenly spaced.
+    ``hole_chooser``: who chooses the hole cuts (:func:`hole_chooser_for`; None: the geometric
+    chooser)."""
     strips = strips or (set(), fine.counts)
     keep: dict[int, frozenset] = {}
-    layout = _solve(model, plans, fine, size, decomposition, at_least, keep, strips)
+    layout = _solve(model, plans, fine, size, decomposition, at_least, keep, strips, hole_chooser)
     seconds = layout.seconds
     while drop := {
         f: remainder_cuts(layout, f) if PARTIAL_CUTS and f not in keep else frozenset()
@@ -349,7 +372,7 @@ def plan_layout(
         if not layout.keeps_cuts(f)
     }:
         keep.update(drop)
-        layout = _solve(model, plans, fine, size, decomposition, at_least, keep, strips)
+        layout = _solve(model, plans, fine, size, decomposition, at_least, keep, strips, hole_chooser)
         seconds += layout.seconds
     layout.seconds = seconds
     return layout
@@ -377,7 +400,7 @@ def _block_area(points: np.ndarray, loops) -> float:
     return float(sum(signed_area(points[np.asarray(lp)]) for lp in loops))
 
 
-def _solve(model, plans, fine: EdgeSampling, size: float, decomposition: str, at_least: bool, keep: dict, strips) -> Layout:
+def _solve(model, plans, fine: EdgeSampling, size: float, decomposition: str, at_least: bool, keep: dict, strips, hole_chooser=None) -> Layout:
     """One pass of :func:`plan_layout`: the faces in ``keep`` keep only those cuts."""
     E = len(model.edges)
     breaks: list[set[int]] = [{0, int(fine.counts[e])} for e in range(E)]
@@ -391,7 +414,7 @@ def _solve(model, plans, fine: EdgeSampling, size: float, decomposition: str, at
             b, can_cut = layout_block(model, plan)
             if b is not None:
                 how = decomposition if can_cut and keep.get(f, True) and f not in whole else "none"
-                faces[f] = decompose_block(b, size, how, cuts, fine.counts, keep.get(f))
+                faces[f] = decompose_block(b, size, how, cuts, fine.counts, keep.get(f), hole_chooser)
         misaligned = _misaligned(sheets, faces, cuts, fine) - whole
         if not misaligned:
             break

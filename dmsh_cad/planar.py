@@ -374,7 +374,10 @@ def mesh_polygon(
             blocks first (hole cuts, reflex splits where a submap cannot take a block), the
             given boundary nodes kept, the cuts' counts chosen by one integer program
             (:func:`dmsh_cad.planar_layout.mesh_decomposed`; "auto" keeps the region whole
-            where that is better); ``"none"`` meshes the region as one block. A single named
+            where that is better); ``"agent"`` is "geometric" with the holes cut by the hole
+            agent (the weights of ``$DMSH_HOLE_WEIGHTS``, else ``agents/weights/hole.pt``;
+            ``info["hole_agent"]`` says how many holes it cut and how many fell back to the
+            geometric chooser); ``"none"`` meshes the region as one block. A single named
             method always meshes it as one block.
         max_quads: refuse a region that would get more than about this many quads (its area
             over the square of the size, or of the given boundary's mean spacing), before it
@@ -388,8 +391,9 @@ def mesh_polygon(
         GeometryError: the region is invalid (see :func:`prepare_region`).
         MeshingError: the method asked for could not mesh the region.
         OptionError: unknown method or decompose, bad size, or more than ``max_quads``.
+        DependencyMissing: ``decompose="agent"`` without the hole agent's weights.
     """
-    from .layout import DECOMPOSE_NAMES  # the integer program's scipy: loaded on first use
+    from .layout import DECOMPOSE_NAMES, hole_chooser_for  # scipy: loaded on first use
 
     if method not in METHOD_NAMES:
         raise OptionError(f"unknown method {method!r}: use {', '.join(METHOD_NAMES)}")
@@ -397,6 +401,7 @@ def mesh_polygon(
         raise OptionError(f"unknown decompose {decompose!r}: use {', '.join(DECOMPOSE_NAMES)}")
     check_max_quads(max_quads)
     t0 = time.perf_counter()
+    chooser = hole_chooser_for(decompose)  # missing weights: refused before any work
     if size is not None and np.isfinite(size) and size > 0:  # before resampling: it could be huge
         check_quads(_quads_at(outer, holes, float(size)), max_quads)
     points, loops = prepare_region(outer, holes, size)
@@ -407,9 +412,11 @@ def mesh_polygon(
     if method == "auto" and decompose != "none":
         from .planar_layout import mesh_decomposed
 
-        xy, quads, blocks = mesh_decomposed(points, loops, order, decompose=decompose)
+        xy, quads, blocks = mesh_decomposed(points, loops, order, decompose=decompose, hole_chooser=chooser)
     else:
         xy, quads, block = run_methods(points, loops, order)
         blocks = [block]
     info = {"blocks": blocks, "seconds": time.perf_counter() - t0, "seed": seed}
+    if chooser is not None:  # the cuts are all kept, or the region meshed whole
+        info["hole_agent"] = chooser.info(None if any(b.get("made") not in (None, "whole face") for b in blocks) else [])
     return QuadMesh(xy, quads, info=info)

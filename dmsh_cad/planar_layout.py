@@ -34,7 +34,14 @@ from agents.geometry.quality import scaled_jacobian
 
 from .errors import GeometryError, MeshingError, OptionError
 from .intervals import IntervalProblem, assign_intervals
-from .layout import CUT_LOWER, DECOMPOSE_NAMES, PIECE_UPPER, cut_block, sides_match
+from .layout import (
+    CUT_LOWER,
+    DECOMPOSE_NAMES,
+    PIECE_UPPER,
+    cut_block,
+    hole_chooser_for,
+    sides_match,
+)
 from .lift import KEEP_CUT_ABOVE
 from .planar import run_methods, run_methods_many
 from .submap import SHARP_TURN, eligible_types
@@ -42,10 +49,13 @@ from .submap import SHARP_TURN, eligible_types
 __all__ = [
     "RegionCuts",
     "RegionCurves",
+    "region_cuts",
     "cut_region",
     "region_curves",
     "count_problem",
     "sub_regions",
+    "sampled_blocks",
+    "mesh_sampled",
     "median_spacing",
     "mesh_decomposed",
 ]
@@ -104,7 +114,17 @@ def sharp_nodes(points: np.ndarray, loops: Sequence[np.ndarray]) -> np.ndarray:
     return out
 
 
-def cut_region(points: np.ndarray, loops: Sequence[np.ndarray], h: float) -> RegionCuts:
+def region_cuts(points: np.ndarray, cuts, blocks, kinds) -> RegionCuts:
+    """A decomposition (:class:`dmsh_cad.decompose.Decomposition`'s cuts, blocks and kinds) as
+    :class:`RegionCuts`: each simply connected block that a submap can take typed."""
+    made = tuple("whole face" if k == "whole" else k for k in kinds)
+    types = tuple(eligible_types(points, blk[0]) if len(blk) == 1 else None for blk in blocks)
+    return RegionCuts(tuple(cuts), tuple(blocks), made, types)
+
+
+def cut_region(
+    points: np.ndarray, loops: Sequence[np.ndarray], h: float, hole_chooser=None
+) -> RegionCuts:
     """Hole cuts, then reflex splits of the simply connected blocks a submap cannot take (a
     submapped grid handles reflex corners itself, and a split only adds irregular nodes
     there); the decomposition is :func:`dmsh_cad.decompose.decompose`'s, in units of ``h``.
@@ -113,11 +133,11 @@ def cut_region(points: np.ndarray, loops: Sequence[np.ndarray], h: float) -> Reg
         points: ``(n, 2)`` float64 boundary nodes.
         loops: outer counter-clockwise, holes clockwise (:func:`dmsh_cad.planar.prepare_region`).
         h: the element length.
+        hole_chooser: who chooses the hole cuts (:data:`dmsh_cad.decompose.HoleChooser`;
+            None: the geometric chooser).
     """
-    cuts, blocks, kinds = cut_block(points, loops, h, sharp_nodes(points, loops))
-    made = tuple("whole face" if k == "whole" else k for k in kinds)
-    types = tuple(eligible_types(points, blk[0]) if len(blk) == 1 else None for blk in blocks)
-    return RegionCuts(tuple(cuts), tuple(blocks), made, types)
+    cuts, blocks, kinds = cut_block(points, loops, h, sharp_nodes(points, loops), hole_chooser)
+    return region_cuts(points, cuts, blocks, kinds)
 
 
 def region_curves(points: np.ndarray, loops: Sequence[np.ndarray], rc: RegionCuts) -> RegionCurves:
@@ -293,6 +313,47 @@ def sub_regions(rc: RegionCuts, xy: np.ndarray, cut_ids: list[np.ndarray], typed
     return regions, types, ids
 
 
+def sampled_blocks(points: np.ndarray, loops: Sequence[np.ndarray], rc: RegionCuts, h: float):
+    """The intervals stage and the cuts' sampling of a cut region: every cut's count from one
+    integer program (:func:`count_problem`), each cut sampled once.
+
+    Returns:
+        ``(xy, regions, types, ids)``: ``(N, 2)`` float64 nodes (``points`` first, then the
+        cuts' interior nodes), and per block as :func:`sub_regions` gives them (the balanced
+        blocks with their corner types).
+
+    Raises:
+        MeshingError: the integer program has no solution, or a block's loop is not a walk of
+            boundary segments and cuts.
+    """
+    curves = region_curves(points, loops, rc)
+    problem, grouped = count_problem(rc, curves, h)
+    sol = assign_intervals(problem)
+    cxy, cut_ids = cut_points(points, rc.cuts, sol.counts[curves.n_pieces :])
+    xy = np.concatenate([points, cxy])
+    regions, types, ids = sub_regions(rc, xy, cut_ids, grouped & sol.balanced)
+    return xy, regions, types, ids
+
+
+def mesh_sampled(xy: np.ndarray, regions, types, ids, made, order: Sequence[str]):
+    """Mesh the blocks of :func:`sampled_blocks` together by the method registry
+    (:func:`dmsh_cad.planar.run_methods_many`) and stitch them by node id.
+
+    Returns:
+        ``(xy, quads, blocks_info)`` as :func:`mesh_decomposed` has them (``made`` per block).
+
+    Raises:
+        MeshingError: a block could not be meshed (every failed block named).
+    """
+    results = run_methods_many(regions, order, types)
+    failed = [f"block {i}: {r}" for i, r in enumerate(results) if isinstance(r, MeshingError)]
+    if failed:
+        raise MeshingError("cut into blocks: " + "; ".join(failed))
+    new_xy, quads, infos = _stitched(len(xy), ids, results)
+    infos = [dict(info, made=m, quads=int(len(r[1]))) for info, m, r in zip(infos, made, results)]
+    return np.concatenate([xy, new_xy]), quads, infos
+
+
 def _stitched(
     n_base: int, ids: list[np.ndarray], results: list
 ) -> tuple[np.ndarray, np.ndarray, list]:
@@ -327,6 +388,7 @@ def mesh_decomposed(
     order: Sequence[str],
     *,
     decompose: str = "auto",
+    hole_chooser=None,
 ) -> tuple[np.ndarray, np.ndarray, list[dict]]:
     """Mesh a region cut into blocks, its given boundary nodes kept exactly (see the module).
 
@@ -336,8 +398,12 @@ def mesh_decomposed(
         order: the methods to try per block (:func:`dmsh_cad.planar.run_methods_many`).
         decompose: ``"geometric"`` keeps the cut mesh unless a block fails; ``"auto"`` also
             meshes the region whole where the cut mesh's minimum scaled Jacobian is under
-            :data:`dmsh_cad.lift.KEEP_CUT_ABOVE`, and keeps the better minimum; ``"none"`` meshes
-            it whole.
+            :data:`dmsh_cad.lift.KEEP_CUT_ABOVE`, and keeps the better minimum; ``"agent"``
+            is ``"geometric"`` with the holes cut by ``hole_chooser``; ``"none"`` meshes it
+            whole.
+        hole_chooser: who chooses the hole cuts (:data:`dmsh_cad.decompose.HoleChooser`; None:
+            the geometric chooser). The caller loads the agent's for ``"agent"``
+            (:func:`dmsh_cad.layout.hole_chooser_for`).
 
     Returns:
         ``(xy, quads, blocks_info)``: ``(N, 2)`` float64 nodes (``points`` first, unchanged,
@@ -348,38 +414,30 @@ def mesh_decomposed(
     Raises:
         OptionError: unknown ``decompose``.
         MeshingError: the region could not be meshed whole either.
+        DependencyMissing: ``"agent"`` without ``hole_chooser`` and no hole agent's weights.
     """
     if decompose not in DECOMPOSE_NAMES:
         raise OptionError(f"unknown decompose {decompose!r}: use {', '.join(DECOMPOSE_NAMES)}")
     points = np.asarray(points, dtype=np.float64)
     if decompose == "none":
         return _whole(points, loops, order, None)
+    if decompose == "agent" and hole_chooser is None:
+        hole_chooser = hole_chooser_for(decompose)
     h = median_spacing(points, loops)
     try:
-        rc = cut_region(points, loops, h)
+        rc = cut_region(points, loops, h, hole_chooser)
     except GeometryError as exc:
         return _whole(points, loops, order, f"decompose: {exc}")
     if not rc.cuts:
         return _whole(points, loops, order, None)
     try:
-        curves = region_curves(points, loops, rc)
-        problem, grouped = count_problem(rc, curves, h)
-        sol = assign_intervals(problem)
+        xy, regions, types, ids = sampled_blocks(points, loops, rc, h)
     except MeshingError as exc:
         return _whole(points, loops, order, f"intervals: {exc}")
-    counts = sol.counts[curves.n_pieces :]
-    cxy, cut_ids = cut_points(points, rc.cuts, counts)
-    xy = np.concatenate([points, cxy])
-    regions, types, ids = sub_regions(rc, xy, cut_ids, grouped & sol.balanced)
-    results = run_methods_many(regions, order, types)
-    failed = [f"block {i}: {r}" for i, r in enumerate(results) if isinstance(r, MeshingError)]
-    if failed:
-        return _whole(points, loops, order, "cut into blocks: " + "; ".join(failed))
-    new_xy, quads, infos = _stitched(len(xy), ids, results)
-    out_xy = np.concatenate([xy, new_xy])
-    infos = [
-        dict(info, made=m, quads=int(len(r[1]))) for info, m, r in zip(infos, rc.made, results)
-    ]
+    try:
+        out_xy, quads, infos = mesh_sampled(xy, regions, types, ids, rc.made, order)
+    except MeshingError as exc:
+        return _whole(points, loops, order, str(exc))
     sj = scaled_jacobian(out_xy, quads)
     cut = (float(sj.min()), float(sj.mean()))
     if decompose == "auto" and cut[0] < KEEP_CUT_ABOVE:

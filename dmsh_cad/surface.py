@@ -30,7 +30,14 @@ from .assemble import Pieces, assemble
 from .errors import DmshError, GeometryError, MeshingError, OptionError
 from .executors import get_executor
 from .faces import FacePlan, plan_face, wrap_occ
-from .layout import DECOMPOSE_NAMES, Decompose, apply_layout, fine_fractions, plan_layout
+from .layout import (
+    DECOMPOSE_NAMES,
+    Decompose,
+    apply_layout,
+    fine_fractions,
+    hole_chooser_for,
+    plan_layout,
+)
 from .lift import keep_better_whole, lift_blocks, lift_fan
 from .limits import MAX_QUADS, check_max_quads, check_quads
 from .mesh import QuadMesh
@@ -152,17 +159,18 @@ def segment_counts(model: ob.BRepModel, size: float, counts: np.ndarray | None =
     return n, spacing
 
 
-def laid_out(model: ob.BRepModel, size: float, counts, decompose: str, lap, max_quads: int | None = None, errors: FaceErrors | None = None):
+def laid_out(model: ob.BRepModel, size: float, counts, decompose: str, lap, max_quads: int | None = None, errors: FaceErrors | None = None, hole_chooser=None):
     """Sizing, a fine sampling, frames, decompose and intervals, then the final sampling and
     frames with the cuts applied: ``(sampling, plans, xyz, layout)`` (:mod:`dmsh_cad.layout`).
-    A face ``errors`` skips on the fine sampling has an empty plan on both."""
+    A face ``errors`` skips on the fine sampling has an empty plan on both. ``hole_chooser``:
+    who cuts the holes (:func:`dmsh_cad.layout.hole_chooser_for`; None: the geometric chooser)."""
     n0, spacing = size_field_counts(model, size, counts, max_quads)
     lap("sizing")
     fine = sample_edges(model, n0, spacing)
     fine_plans, _ = plan_faces(model, fine, size, check_parity=False, errors=errors)
     lap("fine frames")
     strips = match_strip_sides(model, n0, size=size)[::-1]
-    layout = plan_layout(model, fine_plans, fine, size, decomposition=decompose, at_least=counts is not None, strips=strips)
+    layout = plan_layout(model, fine_plans, fine, size, decomposition=decompose, at_least=counts is not None, strips=strips, hole_chooser=hole_chooser)
     lap("decompose+intervals")
     f0 = fine_fractions(model, spacing, fine.counts)  # the fine sampling may refine edges
     fractions = {e.index: layout.fractions(e.index, f0[e.index]) for e in model.edges}
@@ -224,8 +232,12 @@ def mesh_model(
         decompose: ``"auto"`` (the best decomposition available: the geometric one until the
             hole and block agents ship), ``"geometric"`` (hole cuts and reflex splits by the
             geometric choosers, every count from one integer program with submapping;
-            :mod:`dmsh_cad.layout`), or ``"none"`` (no cuts: the counts of the size field,
-            parity by a T-join over the face graph, as before the decomposition stage).
+            :mod:`dmsh_cad.layout`), ``"agent"`` ("geometric" with the holes cut by the hole
+            agent: the weights of ``$DMSH_HOLE_WEIGHTS``, else ``agents/weights/hole.pt``;
+            ``info["hole_agent"]`` counts the holes it cut and those that fell back to the
+            geometric chooser, in the faces whose cuts were kept), or ``"none"`` (no cuts: the
+            counts of the size field, parity by a T-join over the face graph, as before the
+            decomposition stage).
         progress: called as ``progress(done, total)`` after each chunk of blocks.
         counts: segment count per edge to start from instead of :func:`edge_segments`
             (parity is still fixed).
@@ -246,6 +258,7 @@ def mesh_model(
     if decompose not in DECOMPOSE_NAMES:
         raise OptionError(f"unknown decompose {decompose!r}: use {', '.join(DECOMPOSE_NAMES)}")
     mesh_info: dict = {"decompose": decompose}
+    chooser = hole_chooser_for(decompose)  # missing weights: refused before any work
     size = default_size(model) if size is None else size
     if not (np.isfinite(size) and size > 0):
         raise OptionError(f"size must be a positive number, got {size!r}")
@@ -264,8 +277,10 @@ def mesh_model(
         plans, xyz = plan_faces(model, sampling, size, errors=errors)
         lap("frames")
     else:
-        sampling, plans, xyz, layout = laid_out(model, size, counts, decompose, lap, max_quads, errors)
+        sampling, plans, xyz, layout = laid_out(model, size, counts, decompose, lap, max_quads, errors, chooser)
         mesh_info.update(intervals_seconds=layout.seconds, cuts=len(layout.cuts))
+        if chooser is not None:
+            mesh_info["hole_agent"] = chooser.info(_kept_cuts(layout))
     blocks = [b for p in plans for b in p.blocks]
     results = mesh_blocks(blocks, order, workers=workers, executor=executor, progress=progress)
     lap("planar")
@@ -297,6 +312,17 @@ def mesh_model(
     mesh.info["timings"] = lap.timings
     mesh.info["seconds"] = lap.total()
     return mesh
+
+
+def _kept_cuts(layout) -> list[tuple[np.ndarray, list[tuple[int, int]]]]:
+    """Per cut face of the layout, its fine block's points and its cuts (point pairs): the
+    regions whose hole decisions the final mesh keeps ("agent" never meshes a cut face whole)."""
+    out = []
+    for subs in layout.faces.values():
+        pairs = [ab for ab, (_c, fwd) in subs[0].cut_of.items() if fwd] if subs else []
+        if pairs:
+            out.append((subs[0].block.points, pairs))
+    return out
 
 
 def _lift_skipping(model, blocks, results, order, xyz, plans, decompose, remesh, errors: FaceErrors):
@@ -372,6 +398,14 @@ def _run_with_progress(model, progress, **options) -> QuadMesh:
     return mesh_model(model, progress=progress or None, **options)
 
 
+def _check_decompose(decompose: Any) -> None:
+    """Refuse, before anything is loaded, an unknown ``decompose``, and ``"agent"`` without
+    the hole agent's weights (OptionError, DependencyMissing)."""
+    if decompose not in DECOMPOSE_NAMES:
+        raise OptionError(f"unknown decompose {decompose!r}: use {', '.join(DECOMPOSE_NAMES)}")
+    hole_chooser_for(decompose)
+
+
 def _check_fragment(fragment: Any) -> None:
     if not isinstance(fragment, bool):
         raise OptionError(f"fragment must be True or False, got {fragment!r}")
@@ -418,12 +452,15 @@ def mesh_shape(
 
     Raises:
         OptionError: ``size`` not a number > 0, ``workers`` not a whole number >= 1, an
-            unknown ``on_error``, or a size that would make more than ``max_quads`` quads.
+            unknown ``on_error`` or ``decompose``, or a size that would make more than
+            ``max_quads`` quads.
+        DependencyMissing: ``decompose="agent"`` without the hole agent's weights.
     """
     _check_size_and_workers(size, workers)
     check_max_quads(max_quads)
     check_on_error(on_error)
     _check_fragment(fragment)
+    _check_decompose(decompose)
     return _load_and_mesh(lambda: ob.load_shape(obj), progress, fragment, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error)
 
 
@@ -449,8 +486,9 @@ def mesh_step(
 
     Raises:
         OptionError: ``path`` not a path, ``size`` not a number > 0, ``workers`` not a whole
-            number >= 1, an unknown ``on_error``, or a size that would make more than
-            ``max_quads`` quads.
+            number >= 1, an unknown ``on_error`` or ``decompose``, or a size that would make
+            more than ``max_quads`` quads.
+        DependencyMissing: ``decompose="agent"`` without the hole agent's weights.
         GeometryError: ``path`` missing, a folder, or not a STEP file.
         OSError: ``path`` cannot be read.
     """
@@ -460,6 +498,7 @@ def mesh_step(
     check_max_quads(max_quads)
     check_on_error(on_error)
     _check_fragment(fragment)
+    _check_decompose(decompose)
     if Path(path).is_dir():
         raise GeometryError(f"{path} is a folder, not a STEP file")
     return _load_and_mesh(lambda: ob.load_step(path), progress, fragment, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error)

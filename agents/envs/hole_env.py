@@ -64,6 +64,11 @@ The masks hold 0 and 1 (not 0 and 255): a features extractor takes them as they 
 ``expert_action()`` is the geometric chooser's action for the current state; an episode it
 plays makes exactly the cuts of ``dmsh_cad.decompose.decompose(..., reflex=False)`` (the
 float32 action is read back as the chooser's own angle: :data:`GRID_SNAP`).
+
+The pieces of a step are functions of the state, for the pipeline's agent chooser
+(:mod:`agents.hole.chooser`) to see and score an action exactly as the environment does: the
+target is :func:`dmsh_cad.decompose.next_hole`'s, :func:`observe` renders it from
+:func:`target_pole`, :func:`action_cut` makes the action's cut, :func:`cut_terms` its reward.
 """
 
 from __future__ import annotations
@@ -77,7 +82,7 @@ import numpy as np
 import shapely
 from gymnasium import spaces
 
-from agents.geometry.loops import interior_angles, signed_area
+from agents.geometry.loops import interior_angles
 from agents.geometry.poles import pole_of_inaccessibility
 from agents.hole.domains import HoledDomain, generated_domain
 from dmsh_cad.decompose import (
@@ -89,6 +94,7 @@ from dmsh_cad.decompose import (
     choose_hole_cut,
     evaluate_hole_cut,
     hole_cut_candidates,
+    next_hole,
 )
 
 __all__ = [
@@ -96,6 +102,10 @@ __all__ = [
     "REWARD_WEIGHTS",
     "TERMS",
     "render_views",
+    "target_pole",
+    "observe",
+    "action_cut",
+    "cut_terms",
     "angles_to_action",
     "action_to_angles",
     "block_quality",
@@ -198,6 +208,66 @@ def render_views(
     local = _mask(xy, agent, zoom * scale, size, float(c))
     _crosshair(local, c, c, max(1, size // 8))
     return np.stack([glob, local])
+
+
+def target_pole(points: np.ndarray, loop: np.ndarray) -> np.ndarray:
+    """``(2,)`` where the agent sits for a hole: its pole of inaccessibility, the point the
+    cut's rays leave (as :func:`dmsh_cad.decompose.evaluate_hole_cut` casts them)."""
+    return pole_of_inaccessibility(np.asarray(points)[np.asarray(loop)])[0]
+
+
+def observe(
+    points: np.ndarray, block: Sequence[np.ndarray], hole: int, size: int = 64, zoom: float = 5.0
+) -> np.ndarray:
+    """The observation of a state whose target is hole ``hole`` of ``block``: ``(2, S, S)``
+    uint8, :func:`render_views` from the hole's :func:`target_pole`."""
+    return render_views(points, block, target_pole(points, block[hole]), size, zoom)
+
+
+def action_cut(
+    points: np.ndarray,
+    block: Sequence[np.ndarray],
+    hole: int,
+    size: float,
+    action,
+    *,
+    used=None,
+    corner=None,
+) -> HoleCut:
+    """The cut of an action ``(2,)`` in [-1, 1]^2 on hole ``hole`` of ``block``, scored by
+    :func:`dmsh_cad.decompose.evaluate_hole_cut` (angles near the chooser's grid read as the
+    grid's: :data:`GRID_SNAP`)."""
+    theta = tuple(_on_grid(t) for t in action_to_angles(action))
+    return evaluate_hole_cut(points, block, hole, size, theta, used=used, corner=corner)
+
+
+def cut_terms(
+    points: np.ndarray,
+    block: Sequence[np.ndarray],
+    cut: HoleCut,
+    weights: Mapping[str, float] = REWARD_WEIGHTS,
+) -> tuple[dict[str, float], list, list[dict[str, float]]]:
+    """The reward terms of a step that tries ``cut`` on ``block`` (see the module).
+
+    Returns:
+        ``(terms, children, quality)``: the weighted terms keyed as :data:`TERMS` (``invalid``
+        and ``giveup`` 0: the environment's own penalties), the blocks the cut makes and
+        their :func:`block_quality` (both empty for an invalid cut, whose terms are its
+        separation only).
+    """
+    terms = dict.fromkeys(TERMS, 0.0)
+    th = cut.theta
+    dth = abs(float(np.angle(np.exp(1j * (th[0] - th[1])))))
+    terms["separation"] = -weights["separation"] * float(np.exp(-0.5 * (dth / SEPARATION_SIGMA) ** 2))
+    if not cut.valid:
+        return terms, [], []
+    children = apply_cuts(points, block, cut.cuts)
+    terms["incidence"] = weights["incidence"] * _incidence(points, block, cut.cuts)
+    ends = [n for c in cut.cuts for n in c]
+    quality = [block_quality(points, child, ends) for child in children]
+    for key in ("convexity", "angle", "aspect"):
+        terms[key] = weights[key] * sum(q[key] for q in quality)
+    return terms, children, quality
 
 
 def _angle_score(angle: np.ndarray) -> np.ndarray:
@@ -337,22 +407,14 @@ class HoleEnv(gym.Env):
 
     # -- the target hole, as the geometric chooser orders them --------------------------------
     def _select(self) -> None:
-        best = None
-        for b, blk in enumerate(self.blocks):
-            for hi in range(1, len(blk)):
-                key = (self._ident[b], int(blk[hi].min()))
-                if key not in self._area:
-                    self._area[key] = -signed_area(self.points[blk[hi]])
-                if key not in self._failed and (best is None or self._area[key] > best[0]):
-                    best = (self._area[key], b, hi, key)
-        if best is None:
+        target = next_hole(self.points, self.blocks, self._ident, self._failed, self._area)
+        if target is None:
             self.target = None
             self.pole = None
             return
-        _, b, hi, key = best
+        b, hi, self._key = target
         self.target = (b, hi)
-        self._key = key
-        self.pole, _ = pole_of_inaccessibility(self.points[self.blocks[b][hi]])
+        self.pole = target_pole(self.points, self.blocks[b][hi])
 
     @property
     def holes_left(self) -> int:
@@ -400,23 +462,12 @@ class HoleEnv(gym.Env):
     def step(self, action):
         if self.target is None:
             raise RuntimeError("the episode is over: call reset()")
-        theta = tuple(_on_grid(t) for t in action_to_angles(action))
         self.steps += 1
         b, hi = self.target
         block = self.blocks[b]
-        cut = evaluate_hole_cut(self.points, block, hi, self.size, theta, used=self.used)
-        w = self.weights
-        terms = dict.fromkeys(TERMS, 0.0)
-        dth = abs(float(np.angle(np.exp(1j * (theta[0] - theta[1])))))
-        terms["separation"] = -w["separation"] * float(np.exp(-0.5 * (dth / SEPARATION_SIGMA) ** 2))
-        quality: list[dict[str, float]] = []
+        cut = action_cut(self.points, block, hi, self.size, action, used=self.used)
+        terms, children, quality = cut_terms(self.points, block, cut, self.weights)
         if cut.valid:
-            children = apply_cuts(self.points, block, cut.cuts)
-            terms["incidence"] = w["incidence"] * _incidence(self.points, block, cut.cuts)
-            ends = [n for c in cut.cuts for n in c]
-            quality = [block_quality(self.points, child, ends) for child in children]
-            for key in ("convexity", "angle", "aspect"):
-                terms[key] = w[key] * sum(q[key] for q in quality)
             self.blocks[b : b + 1] = children
             self.kinds[b : b + 1] = ["hole cut"] * len(children)
             self._ident[b : b + 1] = range(self._fresh, self._fresh + len(children))
@@ -452,24 +503,8 @@ class HoleEnv(gym.Env):
         Raises:
             dmsh_cad.MeshingError: the interval program has no solution.
         """
-        from dmsh_cad.intervals import assign_intervals
-        from dmsh_cad.planar_layout import (
-            RegionCuts,
-            count_problem,
-            cut_points,
-            region_curves,
-            sub_regions,
-        )
-        from dmsh_cad.submap import eligible_types
+        from dmsh_cad.planar_layout import region_cuts, sampled_blocks
 
-        P = self.points
-        made = tuple("whole face" if k == "whole" else k for k in self.kinds)
-        types = tuple(eligible_types(P, blk[0]) if len(blk) == 1 else None for blk in self.blocks)
-        rc = RegionCuts(tuple(self.cuts), tuple(self.blocks), made, types)
-        curves = region_curves(P, list(self.domain.loops), rc)
-        problem, grouped = count_problem(rc, curves, self.size)
-        sol = assign_intervals(problem)
-        cxy, cut_ids = cut_points(P, rc.cuts, sol.counts[curves.n_pieces :])
-        xy = np.concatenate([P, cxy])
-        regions, _types, ids = sub_regions(rc, xy, cut_ids, grouped & sol.balanced)
+        rc = region_cuts(self.points, self.cuts, self.blocks, self.kinds)
+        xy, regions, _types, ids = sampled_blocks(self.points, list(self.domain.loops), rc, self.size)
         return xy, regions, ids

@@ -145,7 +145,7 @@ def test_a_named_method_meshes_one_block():
 
 
 def test_bad_decompose_is_an_option_error():
-    with pytest.raises(OptionError, match="auto, geometric, none"):
+    with pytest.raises(OptionError, match="auto, geometric, agent, none"):
         dmsh_cad.mesh_polygon(square(3), decompose="magic")
     points, loops = prepare_region(square(3))
     with pytest.raises(OptionError, match="geometric"):
