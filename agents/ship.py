@@ -38,10 +38,60 @@ def _curve(progress: Path, window: int = 25_000) -> list[dict]:
     return out
 
 
+def ship_hole(argv) -> int:
+    """``python -m agents.ship hole --run-dir RUN --evaluation EVAL.json [--ablation RUN2 ...]``:
+    the run's best-validation actor (``RUN/hole.pt``, or ``--actor``) to ``agents/weights/hole.pt``,
+    its card to ``hole.json`` with the learning curve (``RUN/progress.csv``), the curves of the
+    ablation runs and the held-out evaluation (the ``--json`` of ``python -m agents.evaluate
+    hole``)."""
+    import shutil
+
+    p = argparse.ArgumentParser(prog="python -m agents.ship hole")
+    p.add_argument("--run-dir", required=True)
+    p.add_argument("--actor", default=None, help="ship this actor of the run instead of its hole.pt")
+    p.add_argument("--evaluation", required=True, help="the JSON summary of python -m agents.evaluate hole")
+    p.add_argument("--ablation", nargs="*", default=[], help="other runs whose curves go on the card")
+    p.add_argument("--note", default="", help="a free-text paragraph for the card")
+    a = p.parse_args(argv)
+    run = Path(a.run_dir)
+    actor = Path(a.actor) if a.actor else run / "hole.pt"
+    card = json.loads(actor.with_suffix(".json").read_text())
+    meta = json.loads((run / "checkpoint" / "meta.json").read_text())
+
+    def curve(r: Path) -> list[dict]:
+        f = r / "progress.csv"
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f.open())] if f.exists() else []
+
+    card.update(
+        weights="agents/weights/hole.pt",
+        resume_with=card["trained_by"] + " --resume",
+        run_steps=int(meta["steps"]), run_wall_s=round(float(meta["wall_s"]), 0),
+        learning_curve=curve(run),
+        ablations={str(r): {"args": json.loads((Path(r) / "checkpoint" / "meta.json").read_text()), "curve": curve(Path(r))}
+                   for r in a.ablation},
+        training_domains="generated afresh at every reset (agents/hole/domains.py, seeded by the env)",
+        held_out_domains="generator seed 2024 (agents.hole.train.HELD_OUT_SEED) and the holed faces of ../shared/step-corpus",
+        evaluation_command="python -m agents.evaluate hole --samples 4 --json EVAL.json",
+        evaluation=json.loads(Path(a.evaluation).read_text()),
+        note=a.note,
+    )
+    out = Path(__file__).parent / "weights" / "hole.pt"
+    tmp = out.with_suffix(".pt.tmp")
+    shutil.copyfile(actor, tmp)
+    os.replace(tmp, out)
+    tmpj = out.with_suffix(".json.tmp")
+    tmpj.write_text(json.dumps(card, indent=2, default=float) + "\n")
+    os.replace(tmpj, out.with_suffix(".json"))
+    print(f"shipped {out} ({card['steps']} steps of {card['run_steps']})")
+    return 0
+
+
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "hole":
+        return ship_hole(argv[1:])
     if not argv or argv[0] != "mesher":
-        print("usage: python -m agents.ship mesher --run-dir DIR", file=sys.stderr)
+        print("usage: python -m agents.ship mesher|hole --run-dir DIR", file=sys.stderr)
         return 2
     p = argparse.ArgumentParser(prog="python -m agents.ship mesher")
     p.add_argument("--run-dir", required=True)

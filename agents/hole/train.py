@@ -10,7 +10,10 @@ env's generator); the corpus's holed faces and the generator seed of the evaluat
 Beyond the paper, measured as an ablation: a warm start by behaviour cloning from the geometric
 chooser (``--bc-demo-steps`` expert transitions put into the replay buffer, then ``--bc-steps``
 gradient steps of the actor's deterministic action towards the chooser's; ``learning_starts``
-is then 0, so SAC goes on from the cloned policy instead of from random actions).
+is then 0, so SAC goes on from the cloned policy instead of from random actions). The cloning
+loss ignores what does not change a cut, the angles' wrap at pi and the order of the two rays
+(:func:`bc_loss`; a plain MSE averages the chooser's +0.99 and -0.99 into an action that cuts
+nothing), and each batch is taken under a random symmetry of the square (:func:`dihedral`).
 
 Resumable: a checkpoint (the model with its optimisers and temperature, the replay buffer, the
 counters and the wall time spent) is written every ``--ckpt-every`` steps and when ``--max-wall``
@@ -55,6 +58,7 @@ class HoleArgs:
     lr: float = 3e-4
     bc_demo_steps: int = 0
     bc_steps: int = 0
+    no_augment: bool = False  # behaviour cloning without the square's symmetries
     ckpt_every: int = 5_000
     eval_every: int = 2_500
     eval_domains: int = 24
@@ -135,16 +139,55 @@ def collect_demos(model, env, n_steps: int) -> int:
     return n_steps
 
 
-def behaviour_clone(model, steps: int, batch: int) -> list[float]:
-    """``steps`` Adam steps of the actor's deterministic action towards the demonstrations'."""
+def dihedral(obs, actions, gen=None, k=None, flip=None):
+    """A random symmetry of the square per sample (a quarter turn ``k`` after an optional
+    mirror), applied to the views and to the ray angles alike: a mirror in x maps theta to
+    pi - theta, a quarter turn adds pi / 2 (the views' rows run from +y down, so the picture
+    turns as the plane does). Eight times the demonstrations, for free."""
     import torch
 
+    n = len(obs)
+    k = torch.randint(0, 4, (n,), generator=gen) if k is None else torch.as_tensor(k).expand(n)
+    flip = torch.randint(0, 2, (n,), generator=gen).bool() if flip is None else torch.as_tensor(flip).expand(n)
+    obs, theta = obs.clone(), actions * np.pi
+    for kk in range(4):
+        for ff in (False, True):
+            sel = (k == kk) & (flip == ff)
+            if not sel.any():
+                continue
+            o, t = obs[sel], theta[sel]
+            if ff:
+                o, t = o.flip(-1), np.pi - t
+            obs[sel] = torch.rot90(o, kk, dims=(2, 3))
+            theta[sel] = t + kk * np.pi / 2
+    return obs, torch.atan2(torch.sin(theta), torch.cos(theta)) / np.pi
+
+
+def bc_loss(pred, target):
+    """The demonstrations' loss, blind to what does not change the cut: the angles' wrap (an
+    angle near pi is the one near -pi) and the order of the two rays. Per sample the least over
+    the two orders of ``sum(1 - cos(pi (a_hat - a)))``."""
+    import torch
+
+    d1 = (1 - torch.cos(np.pi * (pred - target))).sum(1)
+    d2 = (1 - torch.cos(np.pi * (pred - target.flip(1)))).sum(1)
+    return torch.minimum(d1, d2).mean()
+
+
+def behaviour_clone(model, steps: int, batch: int, augment: bool = True, seed: int = 0) -> list[float]:
+    """``steps`` Adam steps of the actor's deterministic action towards the demonstrations'
+    (:func:`bc_loss`), each batch under random symmetries (:func:`dihedral`) when ``augment``."""
+    import torch
+
+    gen = torch.Generator().manual_seed(seed)
     losses = []
     actor = model.actor
     for _ in range(steps):
         data = model.replay_buffer.sample(batch)
-        a = actor(data.observations, deterministic=True)
-        loss = torch.nn.functional.mse_loss(a, data.actions)
+        obs, target = data.observations, data.actions
+        if augment:
+            obs, target = dihedral(obs, target, gen)
+        loss = bc_loss(actor(obs, deterministic=True), target)
         actor.optimizer.zero_grad()
         loss.backward()
         actor.optimizer.step()
@@ -188,7 +231,7 @@ def train_hole(args: HoleArgs) -> Path:
         if args.bc_demo_steps:
             t = time.perf_counter()
             collect_demos(model, env, args.bc_demo_steps)
-            losses = behaviour_clone(model, args.bc_steps, args.batch_size) if args.bc_steps else []
+            losses = behaviour_clone(model, args.bc_steps, args.batch_size, augment=not args.no_augment, seed=args.seed) if args.bc_steps else []
             meta["bc"] = {"demo_steps": args.bc_demo_steps, "bc_steps": args.bc_steps,
                           "final_loss": float(np.mean(losses[-50:])) if losses else None,
                           "seconds": time.perf_counter() - t}
@@ -217,7 +260,8 @@ def train_hole(args: HoleArgs) -> Path:
             "name": "dmsh-cad hole-decomposition agent (SAC, dual-view CNN)",
             "trained_by": f"python -m agents.train hole --run-dir {args.run_dir} --seed {args.seed} "
                           f"--total-steps {args.total_steps} --bc-demo-steps {args.bc_demo_steps} "
-                          f"--bc-steps {args.bc_steps} --image-size {args.image_size} --batch-size {args.batch_size}",
+                          f"--bc-steps {args.bc_steps} --image-size {args.image_size} --batch-size {args.batch_size}"
+                          + (" --no-augment" if args.no_augment else ""),
             "steps": int(model.num_timesteps), "seed": args.seed,
             "wall_s": wall0 + time.perf_counter() - t0,
             "machine": f"CPU, {args.threads} training thread(s), no GPU",
@@ -226,6 +270,13 @@ def train_hole(args: HoleArgs) -> Path:
             "args": dataclasses.asdict(args), "behaviour_cloning": meta.get("bc"),
             "validation": score,
         }
+
+    if meta.get("bc") and "validation" not in meta["bc"]:  # the cloned policy, before SAC
+        meta["bc"]["validation"] = play(val_env, act_det, val_domains)
+        print(f"after behaviour cloning: validation {meta['bc']['validation']}", flush=True)
+        if meta["bc"]["validation"]["return"] > meta["best_return"]:
+            meta["best_return"] = meta["bc"]["validation"]["return"]
+            save_actor(model.actor.state_dict(), run / "hole.pt", config, card(meta["bc"]["validation"]))
 
     class Hooks(BaseCallback):
         def _on_step(self) -> bool:

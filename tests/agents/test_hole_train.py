@@ -70,7 +70,7 @@ def test_behaviour_cloning_moves_the_actor_to_the_chooser(tmp_path):
                                    features_extractor_kwargs=dict(features_dim=32, channels=(4, 8, 8)),
                                    net_arch=[32, 32], share_features_extractor=False, normalize_images=False))
     collect_demos(model, env, 64)
-    losses = behaviour_clone(model, 150, 16)
+    losses = behaviour_clone(model, 150, 16, augment=False)
     assert np.mean(losses[-10:]) < 0.5 * np.mean(losses[:10])
 
 
@@ -87,3 +87,25 @@ def test_a_random_actor_round_trips_through_its_file(tmp_path):
         want = actor(torch.as_tensor(obs[None]), deterministic=True).numpy()[0]
     np.testing.assert_allclose(back.act(obs), want, atol=1e-6)
     assert np.all(np.abs(back.act(obs)) <= 1)
+
+
+def test_the_symmetries_turn_the_views_and_the_rays_alike():
+    """A quarter turn and a mirror of the views are the views of the turned and mirrored
+    domain, and the rays turn with them."""
+    from agents.hole.domains import HoledDomain
+    from agents.hole.train import bc_loss, dihedral
+
+    env = HoleEnv(image_size=48)
+    d = generated_domains(777, 1)[0]
+    obs, _ = env.reset(options={"domain": d})
+    a = torch.tensor([[0.25, -0.6]])
+    R = np.array([[0.0, -1.0], [1.0, 0.0]])
+    turned, _ = env.reset(options={"domain": HoledDomain(points=d.points @ R.T, loops=d.loops, size=d.size)})
+    o, b = dihedral(torch.as_tensor(obs[None]), a, k=1, flip=False)
+    assert (o[0].numpy() != turned).mean() < 0.05 < (obs != turned).mean()
+    np.testing.assert_allclose(b.numpy(), [[0.75, -0.1]], atol=1e-6)
+    _, m = dihedral(torch.as_tensor(obs[None]), a, k=0, flip=True)
+    np.testing.assert_allclose(m.numpy(), [[0.75, -0.4]], atol=1e-6)  # pi - theta
+    # the loss is blind to the wrap and to the order of the rays
+    assert float(bc_loss(torch.tensor([[0.999, 0.2]]), torch.tensor([[0.2, -0.999]]))) < 1e-4
+    assert float(bc_loss(torch.tensor([[0.5, 0.2]]), torch.tensor([[0.2, -0.5]]))) > 1.0
