@@ -52,22 +52,29 @@ def ship_hole(argv) -> int:
     p.add_argument("--evaluation", required=True, help="the JSON summary of python -m agents.evaluate hole")
     p.add_argument("--ablation", nargs="*", default=[], help="other runs whose curves go on the card")
     p.add_argument("--note", default="", help="a free-text paragraph for the card")
+    p.add_argument("--command", default=None, help="the command that makes this actor (default: the run's)")
     a = p.parse_args(argv)
     run = Path(a.run_dir)
     actor = Path(a.actor) if a.actor else run / "hole.pt"
     card = json.loads(actor.with_suffix(".json").read_text())
-    meta = json.loads((run / "checkpoint" / "meta.json").read_text())
+    meta_file = run / "checkpoint" / "meta.json"  # absent where a run stopped before its first
+    meta = json.loads(meta_file.read_text()) if meta_file.exists() else {"steps": card["steps"], "wall_s": card["wall_s"]}
 
     def curve(r: Path) -> list[dict]:
         f = r / "progress.csv"
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f.open())] if f.exists() else []
 
+    if a.command:
+        card["trained_by"] = a.command
     card.update(
         weights="agents/weights/hole.pt",
         resume_with=card["trained_by"] + " --resume",
         run_steps=int(meta["steps"]), run_wall_s=round(float(meta["wall_s"]), 0),
         learning_curve=curve(run),
-        ablations={str(r): {"args": json.loads((Path(r) / "checkpoint" / "meta.json").read_text()), "curve": curve(Path(r))}
+        ablations={str(r): {"checkpoint": json.loads((Path(r) / "checkpoint" / "meta.json").read_text())
+                            if (Path(r) / "checkpoint" / "meta.json").exists() else None,
+                            "card": json.loads(next(Path(r).glob("*.json")).read_text()) if any(Path(r).glob("*.json")) else None,
+                            "curve": curve(Path(r))}
                    for r in a.ablation},
         training_domains="generated afresh at every reset (agents/hole/domains.py, seeded by the env)",
         held_out_domains="generator seed 2024 (agents.hole.train.HELD_OUT_SEED) and the holed faces of ../shared/step-corpus",
