@@ -64,8 +64,10 @@ class MesherArgs:
     resume: bool = False
 
 
-def _parse(cls, argv):
-    p = argparse.ArgumentParser(prog="python -m agents.train mesher", description=__doc__.split("\n")[0])
+def _parse(cls, argv, prog: str = "python -m agents.train mesher", description: str | None = None):
+    """``cls`` (a dataclass of options) from ``argv``: one ``--kebab-case`` option per field,
+    a flag for each bool."""
+    p = argparse.ArgumentParser(prog=prog, description=description or __doc__.split("\n")[0])
     for f in dataclasses.fields(cls):
         name = "--" + f.name.replace("_", "-")
         if f.type in ("bool", bool):

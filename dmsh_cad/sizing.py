@@ -43,8 +43,12 @@ def _thickness(model: BRepModel, pts: dict[int, np.ndarray], size: float) -> dic
         lab = np.concatenate([np.full(len(pts[e]), e) for e in es])
         tree = cKDTree(P)
         k = min(len(P), 48)
+        links = _smooth_links(model, pts, es, size)
         for e in es:
-            v = _near_vertices(model, pts, es, e, size)
+            v = set(model.edges[e].vertices)
+            for ends in links:  # in the wire's edge order: a link may join on from the last
+                if ends & v:
+                    v |= ends
             d, j = tree.query(pts[e], k=k)
             d, j = np.atleast_2d(d), np.atleast_2d(j)
             other = lab[j]
@@ -54,7 +58,7 @@ def _thickness(model: BRepModel, pts: dict[int, np.ndarray], size: float) -> dic
 
 
 #: an edge shorter than this share of the size, met tangentially at both ends, joins its two
-#: neighbours (:func:`_near_vertices`)
+#: neighbours (:func:`_smooth_links`)
 SHORT_LINK = 0.25
 #: the most a wire may turn where such a short edge meets its neighbours
 SMOOTH_TURN = np.deg2rad(20.0)
@@ -76,32 +80,30 @@ def _smooth_link(pts, short: int, other: int, at: np.ndarray) -> bool:
     return a is not None and b is not None and float(a @ b) < -np.cos(SMOOTH_TURN)
 
 
-def _near_vertices(model: BRepModel, pts, es, e: int, size: float) -> set[int]:
-    """The vertices of edge ``e``, and the far vertex of any short edge of the face (shorter
-    than ``SHORT_LINK * size``) that touches it and that the wire crosses without turning at
-    either end: two fillet arcs on either side of a 0.02 flat meet, in effect, and their
-    nearness is no thickness. (A thin wall's short end turns the wire twice by 90 degrees:
-    its sides stay thin.)"""
-    v = set(model.edges[e].vertices)
+def _smooth_links(model: BRepModel, pts, es, size: float) -> list[set[int]]:
+    """The two vertices of each short edge of the face's edges ``es`` (shorter than
+    ``SHORT_LINK * size``) that the wire crosses without turning at either end, in ``es``
+    order: the edges such a link joins meet, in effect, and their nearness is no thickness (two
+    fillet arcs on either side of a 0.02 flat). A thin wall's short end turns the wire twice
+    by 90 degrees: its sides stay thin."""
+    links = []
     for o in es:
         ov = set(model.edges[o].vertices)
-        shared = ov & v
-        if o == e or not shared or model.edges[o].length >= SHORT_LINK * size or len(ov) != 2:
+        if model.edges[o].length >= SHORT_LINK * size or len(ov) != 2:
             continue
         p = pts[o]
-        ends = (p[0], p[-1])
-        if not all(
+        if all(
             any(_smooth_link(pts, o, n, at) for n in es if n != o and set(model.edges[n].vertices) & ov and _touches(pts[n], at))
-            for at in ends
+            for at in (p[0], p[-1])
         ):
-            continue
-        v |= ov
-    return v
+            links.append(ov)
+    return links
 
 
-def _touches(p: np.ndarray, at: np.ndarray, tol: float = 1e-9) -> bool:
+def _touches(p: np.ndarray, at: np.ndarray, tol: float = 1e-6) -> bool:
+    """Whether polyline ``p`` ends within ``tol`` (relative to the coordinates' size) of ``at``."""
     scale = max(1.0, float(np.abs(at).max()))
-    return min(np.linalg.norm(p[0] - at), np.linalg.norm(p[-1] - at)) <= tol * scale * 1e3
+    return min(np.linalg.norm(p[0] - at), np.linalg.norm(p[-1] - at)) <= tol * scale
 
 
 def sheet_edge(model: BRepModel, f, size: float) -> bool:

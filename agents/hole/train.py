@@ -26,7 +26,6 @@ holes cut), and the actor with the best validation return is kept as ``RUN/hole.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
 import json
@@ -68,15 +67,9 @@ class HoleArgs:
 
 
 def _parse(argv) -> HoleArgs:
-    p = argparse.ArgumentParser(prog="python -m agents.train hole", description=__doc__.split("\n")[0])
-    for f in dataclasses.fields(HoleArgs):
-        name = "--" + f.name.replace("_", "-")
-        if f.type in ("bool", bool):
-            p.add_argument(name, action="store_true", default=f.default)
-        else:
-            typ = {"int": int, "float": float, "str": str}[f.type if isinstance(f.type, str) else f.type.__name__]
-            p.add_argument(name, type=typ, default=f.default)
-    return HoleArgs(**vars(p.parse_args(argv)))
+    from agents.train import _parse as parse_options
+
+    return parse_options(HoleArgs, argv, prog="python -m agents.train hole", description=__doc__.split("\n")[0])
 
 
 def config_of(args: HoleArgs):
