@@ -17,7 +17,7 @@ import occ_bridge as ob
 from agents.geometry.smoothing import node_quads, smooth
 
 from .blocks import Block, FanCap
-from .errors import MeshingError
+from .errors import DmshError, MeshingError
 from .frames import fan_quads
 from .quality3d import fill_pole_normals, sj3
 
@@ -259,7 +259,9 @@ KEEP_CUT_ABOVE = 0.6
 def keep_better_whole(model, plans, blocks, lifted, order, edge_xyz, mesh_fn):
     """Where a cut face's blocks reach a 3D minimum below :data:`KEEP_CUT_ABOVE`, mesh the
     face whole on the same boundary nodes (``mesh_fn(blocks) -> results``) and keep that
-    instead when its minimum is higher: a cut never makes a face worse than it was whole.
+    instead when its minimum is higher: a cut never makes a face worse than it was whole. A
+    face that cannot be meshed or lifted whole keeps its blocks (the whole face is only an
+    alternative: its failure is no failure of the model).
 
     Returns:
         ``(blocks, lifted)`` with such faces' blocks replaced by the whole face.
@@ -270,8 +272,14 @@ def keep_better_whole(model, plans, blocks, lifted, order, edge_xyz, mesh_fn):
     whole = [p.whole for p in plans if p.whole is not None and worst.get(p.whole.face, 1.0) < KEEP_CUT_ABOVE]
     if not whole:
         return blocks, lifted
-    alt = lift_blocks(model, whole, mesh_fn(whole), order, edge_xyz)
-    better = {w.face: (w, la) for w, la in zip(whole, alt) if la[0].min_quality() > worst[w.face]}
+    better = {}
+    for w, result in zip(whole, mesh_fn(whole)):
+        try:
+            ((lw, info),) = lift_blocks(model, [w], [result], order, edge_xyz)
+        except (DmshError, ob.OccError):
+            continue
+        if lw.min_quality() > worst[w.face]:
+            better[w.face] = (w, (lw, info))
     out_b, out_l = [], []
     for b, lb in zip(blocks, lifted):
         if b.face not in better:

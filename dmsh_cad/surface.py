@@ -327,8 +327,8 @@ def _kept_cuts(layout) -> list[tuple[np.ndarray, list[tuple[int, int]]]]:
 
 def _lift_skipping(model, blocks, results, order, xyz, plans, decompose, remesh, errors: FaceErrors):
     """The lift stage (and "auto"'s whole-face comparison) face by face, for ``on_error=
-    "skip"``: a face with a block that has no planar mesh, or whose lift fails, is skipped;
-    a cut face whose whole-face remesh fails keeps its blocks. The blocks and lifts of the
+    "skip"``: a face with a block that has no planar mesh, or whose lift fails, is skipped
+    (a cut face whose whole-face remesh fails keeps its blocks, in either mode). The blocks and lifts of the
     faces kept, as :func:`lift_blocks` and :func:`keep_better_whole` give them."""
     for b, (xy, _q, info) in zip(blocks, results):
         if xy is None:
@@ -346,22 +346,7 @@ def _lift_skipping(model, blocks, results, order, xyz, plans, decompose, remesh,
             out_l.extend(lifted)
     if decompose != "auto":
         return out_b, out_l
-    try:
-        return keep_better_whole(model, plans, out_b, out_l, order, xyz, remesh)
-    except (DmshError, ob.OccError):
-        pass
-    # one face's whole mesh failed: face by face, each such face keeping its blocks
-    blocks2, lifted2 = [], []
-    for f in dict.fromkeys(b.face for b in out_b):
-        ks = [k for k, b in enumerate(out_b) if b.face == f]
-        bs, ls = [out_b[k] for k in ks], [out_l[k] for k in ks]
-        try:
-            bs, ls = keep_better_whole(model, [plans[f]], bs, ls, order, xyz, remesh)
-        except (DmshError, ob.OccError):
-            pass
-        blocks2.extend(bs)
-        lifted2.extend(ls)
-    return blocks2, lifted2
+    return keep_better_whole(model, plans, out_b, out_l, order, xyz, remesh)
 
 
 def _load_and_mesh(load, progress, fragment: bool = False, **options) -> QuadMesh:
