@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import _interrupt
 from .errors import DisplayMissing, DmshError, GeometryError, OptionError
 from .limits import MAX_QUADS
 
@@ -363,20 +364,31 @@ def _raise_terminated(signum, frame) -> None:
 
 def _interrupt_in(exc: BaseException) -> KeyboardInterrupt | None:
     """The interrupt ``exc`` is, or was raised from or while handling (an extension module
-    interrupted in its import says ``ImportError: initialization failed``); None if none."""
+    interrupted in its import says ``ImportError: initialization failed``); a bare interrupt
+    when SIGINT arrived and the chain lost it (numpy's import does); None if none."""
     seen = set()
     while exc is not None and id(exc) not in seen:
         if isinstance(exc, KeyboardInterrupt):
             return exc
         seen.add(id(exc))
         exc = exc.__cause__ or exc.__context__
-    return None
+    return KeyboardInterrupt() if _interrupt.received() else None
 
 
 def main(argv: list[str] | None = None) -> int:
+    previous_int = _interrupt.install()
+    try:
+        return _main(argv)
+    finally:
+        _interrupt.restore(previous_int)
+
+
+def _main(argv: list[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
-    except KeyboardInterrupt:  # while the subcommands' modules load
+    except BaseException as exc:  # while the subcommands' modules load
+        if _interrupt_in(exc) is None:
+            raise
         print("dmsh_cad: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     try:

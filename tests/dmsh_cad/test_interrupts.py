@@ -251,6 +251,30 @@ def test_an_error_raised_from_an_interrupt_is_the_interrupt(tmp_path, monkeypatc
     assert os.listdir(tmp_path) == []
 
 
+def test_an_interrupt_the_error_chain_lost_is_still_the_interrupt(tmp_path, monkeypatch, capsys):
+    """numpy, interrupted while its C core loads, raises ``ImportError: PyCapsule_Import could
+    not import module "datetime"`` with the interrupt nowhere in its chain (CI saw it at the start
+    of a run): the SIGINT that really arrived still makes it exit 130 with one line."""
+    from dmsh_cad import cli, surface
+
+    def interrupted_import(*args, **kwargs):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)
+        except KeyboardInterrupt:
+            pass
+        raise ImportError('PyCapsule_Import could not import module "datetime"') from None
+
+    monkeypatch.setattr(surface, "_load_and_mesh", interrupted_import)
+    assert cli.main(["mesh", str(CUBE), "-o", str(tmp_path / "m.msh")]) == 130
+    assert capsys.readouterr().err.strip().splitlines() == ["dmsh_cad: interrupted"]
+    assert os.listdir(tmp_path) == []
+    # and an ImportError with no interrupt behind it is still an error, not an interrupt
+    monkeypatch.setattr(surface, "_load_and_mesh", lambda *a, **k: (_ for _ in ()).throw(ImportError("x")))
+    with pytest.raises(ImportError):
+        cli.main(["mesh", str(CUBE), "-o", str(tmp_path / "m.msh")])
+
+
 @pytest.mark.parametrize("delay", [0.05, 0.1, 0.15, 0.2, 0.3, 0.6])
 def test_sigint_while_the_modules_load_gives_no_traceback(tmp_path, delay):
     """An interrupt at any moment of the start (the imports take a few tenths of a second):
