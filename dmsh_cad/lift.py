@@ -177,13 +177,13 @@ def repair_3d(quads, c2, xyz, nrm, movable, lift: Lift, below: float = 0.2, swee
             best = sj3(P, N, rq).min()
             best_c = c2[i].copy()
             h = 0.25 * np.mean(np.linalg.norm(c2[sub] - c2[i], axis=1))
+            # the eight candidates at once: eight copies of the ring, each with the node moved
+            PC, NC = np.repeat(P[None], len(dirs), 0), np.repeat(N[None], len(dirs), 0)
+            rqc = (rq[None] + (np.arange(len(dirs)) * len(sub))[:, None, None]).reshape(-1, 4)
             for _step in range(12):
                 cands = best_c + h * dirs
-                cx, cn = lift(cands)
-                vals = []
-                for c in range(len(cands)):
-                    P[me], N[me] = cx[c], cn[c]
-                    vals.append(sj3(P, N, rq).min())
+                PC[:, me], NC[:, me] = lift(cands)
+                vals = sj3(PC.reshape(-1, 3), NC.reshape(-1, 3), rqc).reshape(len(dirs), -1).min(axis=1)
                 c = int(np.argmax(vals))
                 if vals[c] > best + 1e-6:
                     best, best_c = vals[c], cands[c]
