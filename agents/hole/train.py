@@ -15,6 +15,12 @@ loss ignores what does not change a cut, the angles' wrap at pi and the order of
 (:func:`bc_loss`; a plain MSE averages the chooser's +0.99 and -0.99 into an action that cuts
 nothing), and each batch is taken under a random symmetry of the square (:func:`dihedral`).
 
+Also measured: ``--actor-freeze-steps N`` keeps the cloned actor fixed for the first N SAC steps
+while the critics learn its values (SAC from a cloned actor otherwise starts from untrained
+critics, whose gradient pulls the actor off the demonstrations at once), and ``--ent-coef
+auto_0.01`` starts the temperature low instead of at 1 (SB3's default), which drowns a cloned
+policy's small log-std in exploration.
+
 Resumable: a checkpoint (the model with its optimisers and temperature, the replay buffer, the
 counters and the wall time spent) is written every ``--ckpt-every`` steps and when ``--max-wall``
 seconds are spent; ``--resume`` continues from it (the same networks, buffer and counters; the
@@ -58,6 +64,8 @@ class HoleArgs:
     bc_demo_steps: int = 0
     bc_steps: int = 0
     no_augment: bool = False  # behaviour cloning without the square's symmetries
+    actor_freeze_steps: int = 0  # SAC steps with the actor frozen (the critics learn the cloned policy first)
+    ent_coef: str = "auto"  # SB3's ent_coef: "auto", "auto_<initial>" or a fixed float
     ckpt_every: int = 5_000
     eval_every: int = 2_500
     eval_domains: int = 24
@@ -213,7 +221,8 @@ def train_hole(args: HoleArgs) -> Path:
         model = SAC(
             "CnnPolicy", env, learning_rate=args.lr, buffer_size=args.buffer_size,
             learning_starts=0 if args.bc_steps else args.learning_starts, batch_size=args.batch_size,
-            tau=args.tau, gamma=args.gamma, train_freq=1, gradient_steps=1, ent_coef="auto",
+            tau=args.tau, gamma=args.gamma, train_freq=1, gradient_steps=1,
+            ent_coef=args.ent_coef if args.ent_coef.startswith("auto") else float(args.ent_coef),
             policy_kwargs=dict(
                 features_extractor_class=DualViewEncoder,
                 features_extractor_kwargs=dict(features_dim=config.features_dim, channels=config.channels),
@@ -254,6 +263,7 @@ def train_hole(args: HoleArgs) -> Path:
             "trained_by": f"python -m agents.train hole --run-dir {args.run_dir} --seed {args.seed} "
                           f"--total-steps {args.total_steps} --bc-demo-steps {args.bc_demo_steps} "
                           f"--bc-steps {args.bc_steps} --image-size {args.image_size} --batch-size {args.batch_size}"
+                          f" --actor-freeze-steps {args.actor_freeze_steps} --ent-coef {args.ent_coef}"
                           + (" --no-augment" if args.no_augment else ""),
             "steps": int(model.num_timesteps), "seed": args.seed,
             "wall_s": wall0 + time.perf_counter() - t0,
@@ -271,9 +281,21 @@ def train_hole(args: HoleArgs) -> Path:
             meta["best_return"] = meta["bc"]["validation"]["return"]
             save_actor(model.actor.state_dict(), run / "hole.pt", config, card(meta["bc"]["validation"]))
 
+    def freeze_actor(frozen: bool) -> None:
+        for p in model.actor.parameters():
+            p.requires_grad_(not frozen)
+
+    thaw_at = model.num_timesteps + args.actor_freeze_steps if args.actor_freeze_steps else None
+    if thaw_at is not None:
+        freeze_actor(True)
+        print(f"actor frozen until step {thaw_at}", flush=True)
+
     class Hooks(BaseCallback):
         def _on_step(self) -> bool:
             n = self.model.num_timesteps
+            if thaw_at is not None and n == thaw_at + 1:  # step n's update comes after this call
+                freeze_actor(False)
+                print(f"actor thawed at step {n}", flush=True)
             if n % args.eval_every == 0:
                 score = play(val_env, act_det, val_domains)
                 for k, v in score.items():

@@ -109,3 +109,24 @@ def test_the_symmetries_turn_the_views_and_the_rays_alike():
     # the loss is blind to the wrap and to the order of the rays
     assert float(bc_loss(torch.tensor([[0.999, 0.2]]), torch.tensor([[0.2, -0.999]]))) < 1e-4
     assert float(bc_loss(torch.tensor([[0.5, 0.2]]), torch.tensor([[0.2, -0.5]]))) > 1.0
+
+
+def test_a_frozen_actor_stays_the_cloned_one_while_the_critics_learn(tmp_path):
+    """--actor-freeze-steps: through the frozen steps the actor is the cloned one, bit for bit
+    (its file after cloning is the run's last), while the critics move; a low initial
+    temperature is taken as SB3's auto_<value>."""
+    from stable_baselines3 import SAC
+
+    args = small(tmp_path, total_steps=12, actor_freeze_steps=12, ent_coef="auto_0.01", eval_every=100)
+    train_hole(args)
+    run = tmp_path / "run"
+    cloned = torch.load(run / "hole.pt", weights_only=True)
+    last = torch.load(run / "last.pt", weights_only=True)
+    assert cloned.keys() == last.keys()
+    assert all(torch.equal(cloned[k], last[k]) for k in cloned)
+    model = SAC.load(run / "checkpoint" / "model.zip", device="cpu")
+    assert model.num_timesteps == 12
+    assert model.critic.optimizer.state_dict()["state"]  # the critics did train: Adam has their moments
+    steps = {int(st["step"]) for st in model.actor.optimizer.state_dict()["state"].values()}
+    assert steps == {args.bc_steps}  # and the actor stepped in the cloning only
+    assert json.loads((run / "last.json").read_text())["args"]["ent_coef"] == "auto_0.01"
