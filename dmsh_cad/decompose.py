@@ -7,8 +7,10 @@ Decomposition" environments, with a geometric chooser in place of the agents):
    leave the hole and run on to the first other loop; the two cuts split the block in two (to
    the outer loop) or join two holes into one (to another hole). Largest hole first, until no
    hole left has a valid cut.
-2. **Reflex splits.** In each simply connected block, one ray from a node whose interior angle
-   exceeds ``reflex_angle``, at ``phi = a0 * (alpha / 2) * eta`` from the bisector.
+2. **Reflex splits.** In each block, one ray from a node of its outer loop whose interior angle
+   exceeds ``reflex_angle``, at ``phi = a0 * (alpha / 2) * eta`` from the bisector. A block that
+   kept holes (none had a valid cut) is split too; its splits end on the outer loop, never on a
+   hole (that would join two loops, not part two blocks), and each hole goes to one side.
 
 Choosing is kept apart from cutting: ``hole_cut_candidates`` / ``reflex_split_candidates`` score
 the actions of the paper's action spaces on a grid (``evaluate_hole_cut`` / ``evaluate_split``
@@ -123,8 +125,9 @@ _REASONS = (
     "a new block is narrower than two elements",
     "unchecked: its upper bound is below the best valid score",
     "unchecked: a better candidate is valid",
+    "split ray ends on a hole",
 )
-_NARROW, _UNCHECKED_HOLE, _UNCHECKED_SPLIT = 11, 12, 13
+_NARROW, _UNCHECKED_HOLE, _UNCHECKED_SPLIT, _ON_HOLE = 11, 12, 13, 14
 Cut = tuple[int, int]
 Block = tuple[np.ndarray, ...]
 
@@ -748,6 +751,9 @@ def _splits(points, g: _Geometry, v: int, a0, reflex_angle, *, check_all) -> lis
     w = _snap(g, seg, u)
     chk = _check_cuts(points, g, np.full(k, v), w)
     sides, ww, lp = chk["sides"], np.maximum(w, 0), g.loop_of[v]
+    # in a block that kept holes (none of their cuts was valid) a split runs from the outer
+    # loop to the outer loop: one to a hole would join two loops, not separate two blocks
+    chk["reason"][(chk["reason"] == 0) & (g.loop_of[ww] != lp)] = _ON_HOLE
     run = np.mod(g.arc[ww] - g.arc[v], g.perimeter[lp])
     part = np.stack([run, g.perimeter[lp] - run], axis=1) + chk["length"][:, None]
     was_reflex = sides[:, 2] + sides[:, 3] > reflex_angle
@@ -989,13 +995,15 @@ def _smooth_nodes(points, loops, corner) -> np.ndarray:
     return smooth if corner is None else smooth & ~np.asarray(corner, bool)
 
 
-def _best_split(points, loop, size, used, corner, reflex_angle, smooth) -> Split | None:
-    """The chosen split of a simply connected block, from its most reflex node that has one."""
+def _best_split(points, block, size, used, corner, reflex_angle, smooth) -> Split | None:
+    """The chosen split of a block, from the most reflex node of its outer loop that has one
+    (a block with holes: those no hole cut was found for; the split keeps clear of them)."""
+    loop = block[0]
     ang = interior_angles(points[loop])
     cand = np.flatnonzero((ang > reflex_angle) & ~used[loop] & ~smooth[loop])
     if not len(cand):
         return None
-    g = _geometry(points, [loop], size, used, corner)
+    g = _geometry(points, block, size, used, corner)
     for k in cand[np.argsort(-ang[cand], kind="stable")]:
         v = int(loop[k])
         splits = _splits(points, g, v, _steering(points, g, v), reflex_angle, check_all=False)
@@ -1023,7 +1031,7 @@ def decompose(
             `dmsh_cad.planar.prepare_region` returns them).
         size: the element length h.
         holes: cut the holes away (dual-ray cuts, largest hole first).
-        reflex: split the simply connected blocks at nodes above ``reflex_angle`` (nodes on a
+        reflex: split the blocks at outer-loop nodes above ``reflex_angle`` (nodes on a
             sampled curve of the input excepted, see ``SMOOTH_RATIO``).
         reflex_angle: interior angle (radians, in (pi, 2 pi)) above which a node is split.
         corner: optional ``(n,)`` bool, the nodes that are CAD vertices: cuts may end on them
@@ -1061,9 +1069,7 @@ def decompose(
             stack = [(blk, kind)]
             while stack:  # each split uses two nodes: at most n / 2 of them
                 blk, kind = stack.pop()
-                sp = None
-                if len(blk) == 1:
-                    sp = _best_split(points, blk[0], size, used, corner, reflex_angle, smooth)
+                sp = _best_split(points, blk, size, used, corner, reflex_angle, smooth)
                 if sp is None:
                     done.append((blk, kind))
                     continue

@@ -1,8 +1,8 @@
 """The decompose and intervals stages: cuts decided on the geometry, then every count at once.
 
 1. **decompose** — each whole-face block, in its frame and on a fine sampling of its edges (the
-   size field's own counts), is cut into simply connected blocks (hole cuts, reflex splits:
-   :mod:`dmsh_cad.decompose`), and each block's corners are classified for submapping
+   size field's own counts), is cut into blocks (hole cuts, reflex splits:
+   :mod:`dmsh_cad.decompose`; simply connected but where a hole had no valid cut), and each block's corners are classified for submapping
    (:func:`dmsh_cad.submap.corner_types`). Cut ends and corners become *breaks*: points of
    the CAD edges where a node must sit whatever the final counts.
 2. **intervals** — the breaks cut every CAD edge into *pieces*; pieces and cuts are the curves of
@@ -61,6 +61,9 @@ PIECE_LOWER = 1.0
 #: 1.5-2x the time on ctc03 and featuretype: "auto" meshes each such face whole as well
 #: wherever its cut mesh's 3D minimum is under 0.6, and often keeps the whole one
 PARTIAL_CUTS = False
+#: a face whose cut blocks all balance but those that kept holes (no hole cut was valid for
+#: them: the unstructured methods mesh them whole or cut alike) keeps its cuts
+HOLED_REMAINDER = True
 #: ... where the balanced blocks cover at least this share of the face's area
 PARTIAL_MIN_SHARE = 0.5
 #: a cut has at least this many segments, so that no block of two or three curves is left with
@@ -137,13 +140,17 @@ class Layout:
 
     def keeps_cuts(self, face: int) -> bool:
         """Whether the face is meshed as its blocks: where every block of it that a cut made
-        is balanced for a submap, or (a :attr:`partial` face) some are and the rest is the
+        is balanced for a submap (with :data:`HOLED_REMAINDER`, every one but those that kept
+        holes, when at least one is), or (a :attr:`partial` face) some are and the rest is the
         remainder the unstructured methods take. Otherwise the blocks left to the unstructured
         methods would add corners (irregular nodes) and fronts without a structured gain, so
         such a face is meshed whole on the same nodes (its total is even: each block's is,
         and every cut node is counted twice)."""
-        if all(self.balanced[face]) or not self.is_cut(face):
+        if not self.is_cut(face):
             return True
+        subs = self.faces[face]
+        if all(ok or (HOLED_REMAINDER and len(sb.loops) > 1) for ok, sb in zip(self.balanced[face], subs)):
+            return any(self.balanced[face])
         return face in self.partial and any(self.balanced[face])
 
     def is_cut(self, face: int, block: int | None = None) -> bool:
@@ -216,9 +223,10 @@ def cut_block(points: np.ndarray, loops, h: float, corner: np.ndarray | None = N
     d = decompose(points, list(loops), h, reflex=False, hole_chooser=hole_chooser)
     cuts, blocks, kinds = list(d.cuts), [], []
     for lps, kind in zip(d.blocks, d.kinds):
-        if len(lps) == 1 and eligible_types(points, lps[0]) is None:
+        # a block that kept holes (none had a valid cut) is no submap either: split it too
+        if len(lps) > 1 or eligible_types(points, lps[0]) is None:
             used = {n for c in cuts for n in c}
-            d2 = decompose(points, [lps[0]], h, holes=False, corner=corner)
+            d2 = decompose(points, list(lps), h, holes=False, corner=corner)
             if d2.cuts and not any(a in used or b in used for a, b in d2.cuts):
                 cuts.extend(d2.cuts)
                 blocks.extend(d2.blocks)

@@ -241,12 +241,32 @@ def test_stages_can_be_left_out_and_results_are_frozen():
     none = dc.decompose(points, loops, H, holes=False, reflex=False)
     assert none.cuts == () and none.kinds == ("whole",)
     only_reflex = dc.decompose(points, loops, H, holes=False)
-    assert only_reflex.cuts == ()  # the only block has a hole: no reflex split
+    # the block kept its hole (no hole stage): the reflex corner is still split, the split
+    # runs from the outer loop to the outer loop and the hole lies in one of the two blocks
+    check(points, loops, only_reflex)
+    assert len(only_reflex.cuts) == 1 and only_reflex.kinds == ("split", "split")
+    outer = set(loops[0].tolist())
+    assert set(only_reflex.cuts[0]) <= outer
+    assert sorted(len(b) for b in only_reflex.blocks) == [1, 2]
     d = dc.decompose(points, loops, H)
     check(points, loops, d)
     assert "hole cut" in d.kinds
     with pytest.raises(ValueError):
         d.blocks[0][0][0] = 1
+
+
+def test_a_block_whose_hole_has_no_cut_is_still_split_at_its_reflex_corners():
+    """A plate with a tab and a small hole, the hole left uncut (as one with no valid dual-ray
+    cut is: the stage left out here): the tab's reflex corners are split, no split ends on the
+    hole, and the hole stays whole in one block."""
+    outline = [(0, 0), (4, 0), (4, 1), (4.5, 1), (4.5, 2), (4, 2), (4, 3), (0, 3)]
+    points, loops = prepare_region(polyline(outline), [hole((0.25, 2.75), 0.1)])
+    d = dc.decompose(points, loops, H, holes=False)
+    check(points, loops, d)
+    assert "split" in d.kinds
+    hole_nodes = set(loops[1].tolist())
+    assert not any(a in hole_nodes or b in hole_nodes for a, b in d.cuts)
+    assert sum(len(b) == 2 for b in d.blocks) == 1
 
 
 def test_bad_arguments():
