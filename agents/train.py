@@ -1,6 +1,6 @@
-"""Train the agents.  ``python -m agents.train mesher|hole [--options]``
+"""Train the agents.  ``python -m agents.train mesher|hole|block [--options]``
 
-(The hole agent's training is :mod:`agents.hole.train`.)
+(The hole agent's training is :mod:`agents.hole.train`, the block agent's :mod:`agents.block.train`.)
 
 The meshing agent (paper section 3.3), one readable loop in the CleanRL manner:
 
@@ -365,9 +365,13 @@ def _checkpoint(run: Path, agent, replay, rng, env, pool, state) -> None:
 
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] not in ("mesher", "hole"):
-        print("usage: python -m agents.train mesher|hole [--options]  (see --help)", file=sys.stderr)
+    if not argv or argv[0] not in ("mesher", "hole", "block"):
+        print("usage: python -m agents.train mesher|hole|block [--options]  (see --help)", file=sys.stderr)
         return 2
+    if argv[0] == "block":
+        from agents.block.train import main as block_main
+
+        return block_main(argv[1:])
     if argv[0] == "hole":
         from agents.hole.train import main as hole_main
 

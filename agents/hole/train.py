@@ -32,14 +32,15 @@ holes cut), and the actor with the best validation return is kept as ``RUN/hole.
 
 from __future__ import annotations
 
-import csv
-import dataclasses
-import json
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from agents.sac_runs import SacTask, collect_demos, train_sac
+from agents.sac_runs import play as _play
+
+__all__ = ["HoleArgs", "HOLE_TASK", "train_hole", "play", "collect_demos", "behaviour_clone", "bc_loss", "dihedral"]
 
 VALIDATION_SEED = 777
 """Generator seed of the validation domains used to pick the checkpoint (not the held-out set)."""
@@ -102,22 +103,14 @@ def make_env(args: HoleArgs, seed: int):
     return env
 
 
+def _holes_cut(domain, info) -> float:
+    return domain.n_holes - info["holes_left"]
+
+
 def play(env, act, domains) -> dict:
     """Episodes of ``act(obs, env) -> action`` on ``domains``: mean return, success share, holes
-    cut per domain, steps."""
-    rets, wins, cut, steps = [], [], [], []
-    for d in domains:
-        obs, info = env.reset(options={"domain": d})
-        ret, done, n = 0.0, False, 0
-        while not done:
-            obs, r, term, trunc, info = env.step(act(obs, env))
-            ret, n, done = ret + r, n + 1, term or trunc
-        rets.append(ret)
-        wins.append(info["success"])
-        cut.append(d.n_holes - info["holes_left"])
-        steps.append(n)
-    return {"return": float(np.mean(rets)), "success": float(np.mean(wins)),
-            "holes_cut": float(np.mean(cut)), "episode_steps": float(np.mean(steps))}
+    cut per domain, steps (:func:`agents.sac_runs.play`)."""
+    return _play(env, act, domains, ("holes_cut", _holes_cut))
 
 
 def _validation(args: HoleArgs):
@@ -125,19 +118,6 @@ def _validation(args: HoleArgs):
     from agents.hole.domains import generated_domains
 
     return HoleEnv(image_size=args.image_size), generated_domains(VALIDATION_SEED, args.eval_domains)
-
-
-def collect_demos(model, env, n_steps: int) -> int:
-    """Play the geometric chooser for ``n_steps`` steps into the model's replay buffer."""
-    obs, _ = env.reset()
-    for _ in range(n_steps):
-        a = env.unwrapped.expert_action()
-        nxt, r, term, trunc, info = env.step(a)
-        model.replay_buffer.add(obs[None], nxt[None], a[None], np.array([r]), np.array([term]), [dict(info, **{"TimeLimit.truncated": trunc})])
-        obs = nxt
-        if term or trunc:
-            obs, _ = env.reset()
-    return n_steps
 
 
 def dihedral(obs, actions, gen=None, k=None, flip=None):
@@ -196,134 +176,48 @@ def behaviour_clone(model, steps: int, batch: int, augment: bool = True, seed: i
     return losses
 
 
+def _policy_kwargs(config) -> dict:
+    from agents.hole.networks import DualViewEncoder
+
+    return dict(
+        features_extractor_class=DualViewEncoder,
+        features_extractor_kwargs=dict(features_dim=config.features_dim, channels=config.channels),
+        net_arch=list(config.net_arch), share_features_extractor=False, normalize_images=False,
+    )
+
+
+def _clone(model, args: HoleArgs) -> list[float]:
+    return behaviour_clone(model, args.bc_steps, args.batch_size, augment=not args.no_augment, seed=args.seed)
+
+
+def _save(state, path, config, card) -> None:
+    from agents.hole.networks import save_actor
+
+    save_actor(state, path, config, card)
+
+
+def _trained_by(args: HoleArgs) -> str:
+    return (
+        f"python -m agents.train hole --run-dir {args.run_dir} --seed {args.seed} "
+        f"--total-steps {args.total_steps} --bc-demo-steps {args.bc_demo_steps} "
+        f"--bc-steps {args.bc_steps} --image-size {args.image_size} --batch-size {args.batch_size}"
+        f" --actor-freeze-steps {args.actor_freeze_steps} --ent-coef {args.ent_coef}"
+        + (" --no-augment" if args.no_augment else "")
+    )
+
+
+HOLE_TASK = SacTask(
+    name="hole", title="dmsh-cad hole-decomposition agent (SAC, dual-view CNN)",
+    make_env=make_env, validation=_validation, policy="CnnPolicy", policy_kwargs=_policy_kwargs,
+    config_of=config_of, clone=_clone, save=_save, trained_by=_trained_by,
+    progress=("holes_cut", _holes_cut),
+)
+"""The hole agent's side of :func:`agents.sac_runs.train_sac`."""
+
+
 def train_hole(args: HoleArgs) -> Path:
-    import torch
-    from stable_baselines3 import SAC
-    from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.utils import set_random_seed
-
-    from agents.hole.networks import DualViewEncoder, save_actor
-
-    torch.set_num_threads(args.threads)
-    run = Path(args.run_dir)
-    ckpt = run / "checkpoint"
-    meta_path = ckpt / "meta.json"
-    config = config_of(args)
-    resumed = args.resume and meta_path.exists()
-    meta = json.loads(meta_path.read_text()) if resumed else {"wall_s": 0.0, "best_return": -1e9, "bc": None}
-    set_random_seed(args.seed + (meta.get("steps", 0) if resumed else 0))
-    env = make_env(args, args.seed + (meta.get("steps", 0) if resumed else 0))
-    run.mkdir(parents=True, exist_ok=True)
-    if resumed:
-        model = SAC.load(ckpt / "model.zip", env=env, device="cpu", tensorboard_log=str(run / "tb"))
-        model.load_replay_buffer(ckpt / "replay.pkl")
-    else:
-        model = SAC(
-            "CnnPolicy", env, learning_rate=args.lr, buffer_size=args.buffer_size,
-            learning_starts=0 if args.bc_steps else args.learning_starts, batch_size=args.batch_size,
-            tau=args.tau, gamma=args.gamma, train_freq=1, gradient_steps=1,
-            ent_coef=args.ent_coef if args.ent_coef.startswith("auto") else float(args.ent_coef),
-            policy_kwargs=dict(
-                features_extractor_class=DualViewEncoder,
-                features_extractor_kwargs=dict(features_dim=config.features_dim, channels=config.channels),
-                net_arch=list(config.net_arch), share_features_extractor=False, normalize_images=False,
-            ),
-            tensorboard_log=str(run / "tb"), seed=args.seed, device="cpu", verbose=0,
-        )
-        if args.bc_demo_steps:
-            t = time.perf_counter()
-            collect_demos(model, env, args.bc_demo_steps)
-            losses = behaviour_clone(model, args.bc_steps, args.batch_size, augment=not args.no_augment, seed=args.seed) if args.bc_steps else []
-            meta["bc"] = {"demo_steps": args.bc_demo_steps, "bc_steps": args.bc_steps,
-                          "final_loss": float(np.mean(losses[-50:])) if losses else None,
-                          "seconds": time.perf_counter() - t}
-            print(f"behaviour cloning: {meta['bc']}", flush=True)
-    val_env, val_domains = _validation(args)
-    progress = run / "progress.csv"
-    t0 = time.perf_counter()
-    wall0 = meta["wall_s"]
-
-    def act_det(obs, _env):
-        a, _ = model.predict(obs, deterministic=True)
-        return a
-
-    def checkpoint():
-        ckpt.mkdir(parents=True, exist_ok=True)
-        model.save(ckpt / "model.tmp.zip")
-        (ckpt / "model.tmp.zip").replace(ckpt / "model.zip")
-        model.save_replay_buffer(ckpt / "replay.tmp.pkl")
-        (ckpt / "replay.tmp.pkl").replace(ckpt / "replay.pkl")
-        meta.update(steps=int(model.num_timesteps), wall_s=wall0 + time.perf_counter() - t0)
-        (ckpt / "meta.json.tmp").write_text(json.dumps(meta, indent=2))
-        (ckpt / "meta.json.tmp").replace(meta_path)
-
-    def card(score: dict) -> dict:
-        return {
-            "name": "dmsh-cad hole-decomposition agent (SAC, dual-view CNN)",
-            "trained_by": f"python -m agents.train hole --run-dir {args.run_dir} --seed {args.seed} "
-                          f"--total-steps {args.total_steps} --bc-demo-steps {args.bc_demo_steps} "
-                          f"--bc-steps {args.bc_steps} --image-size {args.image_size} --batch-size {args.batch_size}"
-                          f" --actor-freeze-steps {args.actor_freeze_steps} --ent-coef {args.ent_coef}"
-                          + (" --no-augment" if args.no_augment else ""),
-            "steps": int(model.num_timesteps), "seed": args.seed,
-            "wall_s": wall0 + time.perf_counter() - t0,
-            "machine": f"CPU, {args.threads} training thread(s), no GPU",
-            "actor_parameters": sum(p.numel() for p in model.actor.parameters()),
-            "critic_parameters": sum(p.numel() for p in model.critic.parameters()),
-            "args": dataclasses.asdict(args), "behaviour_cloning": meta.get("bc"),
-            "validation": score,
-        }
-
-    if meta.get("bc") and "validation" not in meta["bc"]:  # the cloned policy, before SAC
-        meta["bc"]["validation"] = play(val_env, act_det, val_domains)
-        print(f"after behaviour cloning: validation {meta['bc']['validation']}", flush=True)
-        if meta["bc"]["validation"]["return"] > meta["best_return"]:
-            meta["best_return"] = meta["bc"]["validation"]["return"]
-            save_actor(model.actor.state_dict(), run / "hole.pt", config, card(meta["bc"]["validation"]))
-
-    def freeze_actor(frozen: bool) -> None:
-        for p in model.actor.parameters():
-            p.requires_grad_(not frozen)
-
-    thaw_at = model.num_timesteps + args.actor_freeze_steps if args.actor_freeze_steps else None
-    if thaw_at is not None:
-        freeze_actor(True)
-        print(f"actor frozen until step {thaw_at}", flush=True)
-
-    class Hooks(BaseCallback):
-        def _on_step(self) -> bool:
-            n = self.model.num_timesteps
-            if thaw_at is not None and n == thaw_at + 1:  # step n's update comes after this call
-                freeze_actor(False)
-                print(f"actor thawed at step {n}", flush=True)
-            if n % args.eval_every == 0:
-                score = play(val_env, act_det, val_domains)
-                for k, v in score.items():
-                    self.logger.record(f"validation/{k}", v)
-                new = not progress.exists()
-                with open(progress, "a", newline="") as fh:
-                    w = csv.writer(fh)
-                    if new:
-                        w.writerow(["steps", "wall_s", *score])
-                    w.writerow([n, round(wall0 + time.perf_counter() - t0, 1), *(round(v, 4) for v in score.values())])
-                print(f"{n} steps {wall0 + time.perf_counter() - t0:.0f} s validation {score}", flush=True)
-                if score["return"] > meta["best_return"]:
-                    meta["best_return"] = score["return"]
-                    save_actor(self.model.actor.state_dict(), run / "hole.pt", config, card(score))
-            if n % args.ckpt_every == 0:
-                checkpoint()
-            if args.max_wall and wall0 + time.perf_counter() - t0 > args.max_wall:
-                print(f"max wall time reached at {n} steps", flush=True)
-                return False
-            return True
-
-    left = args.total_steps - model.num_timesteps
-    if left > 0:
-        model.learn(total_timesteps=left, callback=Hooks(), reset_num_timesteps=not resumed,
-                    tb_log_name="sac", log_interval=10)
-    checkpoint()
-    save_actor(model.actor.state_dict(), run / "last.pt", config, card(play(val_env, act_det, val_domains)))
-    return run / "hole.pt"
+    """One run (:func:`agents.sac_runs.train_sac` with :data:`HOLE_TASK`): ``RUN/hole.pt``."""
+    return train_sac(args, HOLE_TASK)
 
 
 def main(argv) -> int:
