@@ -13,10 +13,7 @@ time spent) every ``ckpt_every`` steps and at ``max_wall`` seconds, which ``resu
 from (the random streams re-seeded from the step count: a resumed run is not bit-identical to an
 uninterrupted one).
 
-The arguments object is a dataclass with at least the fields of :class:`agents.hole.train.HoleArgs`
-that this module reads (run_dir, seed, total_steps, batch_size, buffer_size, learning_starts,
-gamma, tau, lr, bc_demo_steps, bc_steps, actor_freeze_steps, ent_coef, ckpt_every, eval_every,
-threads, max_wall, resume).
+The options are a :class:`SacArgs` (each agent's subclass adds its own).
 """
 
 from __future__ import annotations
@@ -31,7 +28,35 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SacTask", "play", "collect_demos", "train_sac"]
+__all__ = ["SacArgs", "SacTask", "play", "collect_demos", "train_sac"]
+
+
+@dataclass
+class SacArgs:
+    """The options every agent's run takes (``python -m agents.train hole|block --help``)."""
+
+    run_dir: str = "runs/agent"
+    seed: int = 1
+    total_steps: int = 40_000
+    image_size: int = 48
+    channels: str = "16,32,32"
+    features_dim: int = 256
+    batch_size: int = 64
+    buffer_size: int = 50_000
+    learning_starts: int = 1_000
+    gamma: float = 0.95
+    tau: float = 0.005
+    lr: float = 3e-4
+    bc_demo_steps: int = 0
+    bc_steps: int = 0
+    actor_freeze_steps: int = 0  # SAC steps with the actor frozen (the critics learn the cloned policy first)
+    ent_coef: str = "auto"  # SB3's ent_coef: "auto", "auto_<initial>" or a fixed float
+    ckpt_every: int = 5_000
+    eval_every: int = 2_500
+    eval_domains: int = 24
+    threads: int = 1
+    max_wall: float = 0.0
+    resume: bool = False
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from agents.envs.block_env import VECTOR_DIM
-from agents.hole.networks import _Base, _Encoder, save_actor
+from agents.hole.networks import SacActor, _Base, _Encoder, save_actor
 
 __all__ = ["BlockConfig", "BlockEncoder", "BlockActor", "BlockPolicy", "save_actor"]
 
@@ -78,30 +78,13 @@ else:  # pragma: no cover - inference without SB3
             return self.encoder(obs)
 
 
-class BlockActor(nn.Module):
-    """SB3's SAC actor, rebuilt: encoder -> MLP -> (mu, log_std) -> tanh; one action (a0)."""
-
-    LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
+class BlockActor(SacActor):
+    """The block agent's actor: the fused encoder, one action (a0)."""
 
     def __init__(self, config: BlockConfig):
-        super().__init__()
+        encoder = BlockEncoder(_Spaces(config.image_size), config.features_dim, config.channels, config.vector_width)
+        super().__init__(encoder, config.features_dim, config.net_arch, 1)
         self.config = config
-        self.features_extractor = BlockEncoder(_Spaces(config.image_size), config.features_dim, config.channels, config.vector_width)
-        layers, n = [], config.features_dim
-        for width in config.net_arch:
-            layers += [nn.Linear(n, width), nn.ReLU()]
-            n = width
-        self.latent_pi = nn.Sequential(*layers)
-        self.mu = nn.Linear(n, 1)
-        self.log_std = nn.Linear(n, 1)
-
-    def forward(self, obs: dict, deterministic: bool = True, generator=None) -> torch.Tensor:
-        z = self.latent_pi(self.features_extractor(obs))
-        mu = self.mu(z)
-        if deterministic:
-            return torch.tanh(mu)
-        std = torch.clamp(self.log_std(z), self.LOG_STD_MIN, self.LOG_STD_MAX).exp()
-        return torch.tanh(mu + std * torch.randn(mu.shape, generator=generator))
 
 
 class BlockPolicy:

@@ -20,7 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from agents.sac_runs import SacTask, train_sac
+from agents.sac_runs import SacArgs, SacTask, train_sac
 
 __all__ = ["BlockArgs", "BLOCK_TASK", "train_block", "behaviour_clone", "VALIDATION_SEED", "HELD_OUT_SEED"]
 
@@ -31,30 +31,9 @@ HELD_OUT_SEED = 2025
 
 
 @dataclass
-class BlockArgs:
+class BlockArgs(SacArgs):
     run_dir: str = "runs/block"
-    seed: int = 1
-    total_steps: int = 40_000
-    image_size: int = 48
-    channels: str = "16,32,32"
     vector_width: int = 64
-    features_dim: int = 256
-    batch_size: int = 64
-    buffer_size: int = 50_000
-    learning_starts: int = 1_000
-    gamma: float = 0.95
-    tau: float = 0.005
-    lr: float = 3e-4
-    bc_demo_steps: int = 0
-    bc_steps: int = 0
-    actor_freeze_steps: int = 0
-    ent_coef: str = "auto"
-    ckpt_every: int = 5_000
-    eval_every: int = 2_500
-    eval_domains: int = 24
-    threads: int = 1
-    max_wall: float = 0.0
-    resume: bool = False
 
 
 def _parse(argv) -> BlockArgs:

@@ -28,7 +28,7 @@ try:  # the features extractor is an SB3 class when SB3 is there (training), a m
 except ImportError:  # pragma: no cover - inference without SB3
     _Base = None
 
-__all__ = ["HoleConfig", "DualViewEncoder", "HoleActor", "HolePolicy"]
+__all__ = ["HoleConfig", "DualViewEncoder", "SacActor", "HoleActor", "HolePolicy"]
 
 
 @dataclass(frozen=True)
@@ -93,24 +93,24 @@ class _Space:
         self.shape = (2, image_size, image_size)
 
 
-class HoleActor(nn.Module):
-    """SB3's SAC actor, rebuilt: encoder -> MLP -> (mu, log_std) -> tanh."""
+class SacActor(nn.Module):
+    """SB3's SAC actor, rebuilt on a features extractor: encoder -> MLP -> (mu, log_std) -> tanh
+    (SB3's module names, so its ``state_dict`` loads straight in)."""
 
     LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
 
-    def __init__(self, config: HoleConfig):
+    def __init__(self, features_extractor: nn.Module, features_dim: int, net_arch, n_actions: int):
         super().__init__()
-        self.config = config
-        self.features_extractor = DualViewEncoder(_Space(config.image_size), config.features_dim, config.channels)
-        layers, n = [], config.features_dim
-        for width in config.net_arch:
+        self.features_extractor = features_extractor
+        layers, n = [], features_dim
+        for width in net_arch:
             layers += [nn.Linear(n, width), nn.ReLU()]
             n = width
         self.latent_pi = nn.Sequential(*layers)
-        self.mu = nn.Linear(n, 2)
-        self.log_std = nn.Linear(n, 2)
+        self.mu = nn.Linear(n, n_actions)
+        self.log_std = nn.Linear(n, n_actions)
 
-    def forward(self, obs: torch.Tensor, deterministic: bool = True, generator=None) -> torch.Tensor:
+    def forward(self, obs, deterministic: bool = True, generator=None) -> torch.Tensor:
         z = self.latent_pi(self.features_extractor(obs))
         mu = self.mu(z)
         if deterministic:
@@ -118,6 +118,15 @@ class HoleActor(nn.Module):
         std = torch.clamp(self.log_std(z), self.LOG_STD_MIN, self.LOG_STD_MAX).exp()
         eps = torch.randn(mu.shape, generator=generator)
         return torch.tanh(mu + std * eps)
+
+
+class HoleActor(SacActor):
+    """The hole agent's actor: the dual-view encoder, two ray angles."""
+
+    def __init__(self, config: HoleConfig):
+        encoder = DualViewEncoder(_Space(config.image_size), config.features_dim, config.channels)
+        super().__init__(encoder, config.features_dim, config.net_arch, 2)
+        self.config = config
 
 
 class HolePolicy:

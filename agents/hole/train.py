@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.sac_runs import SacTask, collect_demos, train_sac
+from agents.sac_runs import SacArgs, SacTask, collect_demos, train_sac
 from agents.sac_runs import play as _play
 
 __all__ = ["HoleArgs", "HOLE_TASK", "train_hole", "play", "collect_demos", "behaviour_clone", "bc_loss", "dihedral"]
@@ -49,30 +49,10 @@ HELD_OUT_SEED = 2024
 
 
 @dataclass
-class HoleArgs:
+class HoleArgs(SacArgs):
     run_dir: str = "runs/hole"
-    seed: int = 1
-    total_steps: int = 40_000
     image_size: int = 64
-    channels: str = "16,32,32"
-    features_dim: int = 256
-    batch_size: int = 64
-    buffer_size: int = 50_000
-    learning_starts: int = 1_000
-    gamma: float = 0.95
-    tau: float = 0.005
-    lr: float = 3e-4
-    bc_demo_steps: int = 0
-    bc_steps: int = 0
     no_augment: bool = False  # behaviour cloning without the square's symmetries
-    actor_freeze_steps: int = 0  # SAC steps with the actor frozen (the critics learn the cloned policy first)
-    ent_coef: str = "auto"  # SB3's ent_coef: "auto", "auto_<initial>" or a fixed float
-    ckpt_every: int = 5_000
-    eval_every: int = 2_500
-    eval_domains: int = 24
-    threads: int = 1
-    max_wall: float = 0.0
-    resume: bool = False
 
 
 def _parse(argv) -> HoleArgs:
