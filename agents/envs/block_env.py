@@ -182,11 +182,13 @@ class BlockEnv(gym.Env):
         super().reset(seed=seed)
         options = options or {}
         domain = options.get("domain")
-        if domain is None:
+        for _ in range(100 if domain is None else 0):  # drawn: one with a point of interest
             if self.domains:
                 domain = self.domains[int(self.np_random.integers(len(self.domains)))]
             else:
                 domain = concave_domain(self.np_random)
+            if self._has_target(domain):
+                break
         if not isinstance(domain, HoledDomain):
             raise TypeError(f"options['domain'] must be a HoledDomain, got {type(domain).__name__}")
         if domain.n_holes:
@@ -206,6 +208,11 @@ class BlockEnv(gym.Env):
         reflex = max(1, self.reflex_left)
         self.step_limit = 2 * (self.max_failures + 1) * reflex if self.max_steps is None else self.max_steps
         return self._obs(), self._info(None)
+
+    def _has_target(self, domain: HoledDomain) -> bool:
+        loop = domain.loops[0]
+        smooth = _smooth_nodes(domain.points, list(domain.loops), domain.corner)[loop]
+        return bool(((interior_angles(domain.points[loop]) > self.reflex_angle) & ~smooth).any())
 
     # -- points of interest -----------------------------------------------------------------
     def _reflex(self, loop: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -286,6 +293,9 @@ class BlockEnv(gym.Env):
     # -- step -------------------------------------------------------------------------------
     def step(self, action):
         if self.target is None:
+            if self.steps == 0:  # a domain given with nothing to split: over at once
+                self.steps = 1
+                return self._obs(), 0.0, True, False, self._info(None)
             raise RuntimeError("the episode is over: call reset()")
         self.steps += 1
         b, _k, v = self.target

@@ -94,3 +94,17 @@ def test_holed_or_odd_domains_are_refused():
     ring = holed_domain(np.array([(0, 0), (1, 0), (1, 1), (0, 1)]), [np.array([(0.4, 0.4), (0.4, 0.6), (0.6, 0.6), (0.6, 0.4)])], 0.1)
     with pytest.raises(ValueError):
         env.reset(options={"domain": ring})
+
+
+def test_drawn_domains_have_a_reflex_node_and_a_given_convex_one_ends_at_once():
+    env = BlockEnv(image_size=32)
+    env.reset(seed=3)
+    for _ in range(30):
+        _, info = env.reset()
+        assert env.target is not None
+    square = holed_domain(np.array([(0, 0), (1, 0), (1, 1), (0, 1)]), [], 0.1, "square")
+    env.reset(options={"domain": square})
+    _, r, term, trunc, info = env.step(np.zeros(1, np.float32))
+    assert r == 0.0 and term and not trunc and info["success"]
+    with pytest.raises(RuntimeError):
+        env.step(np.zeros(1, np.float32))
