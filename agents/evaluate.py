@@ -1,5 +1,6 @@
 """Evaluate a trained agent.  ``python -m agents.evaluate mesher [--domains DIR] [--weights W]``
-(the hole agent: ``python -m agents.evaluate hole [--options]``, :mod:`agents.hole.evaluate`)
+(the hole agent: ``python -m agents.evaluate hole [--options]``, :mod:`agents.hole.evaluate`; block
+decomposition: ``python -m agents.evaluate block``, :mod:`agents.block.evaluate`)
 
 For the meshing agent: every held-out FreeMesh-RL domain (:data:`agents.mesher.domains.HELD_OUT`;
 ``--all`` takes every domain of ``DIR``), meshed by the agent alone (no fallback: deterministic
@@ -121,8 +122,12 @@ def main(argv=None) -> int:
         from agents.hole.evaluate import main as main_hole
 
         return main_hole(argv[1:])
+    if argv and argv[0] == "block":
+        from agents.block.evaluate import main as main_block
+
+        return main_block(argv[1:])
     if not argv or argv[0] != "mesher":
-        print("usage: python -m agents.evaluate mesher|hole [--options]", file=sys.stderr)
+        print("usage: python -m agents.evaluate mesher|hole|block [--options]", file=sys.stderr)
         return 2
     p = argparse.ArgumentParser(prog="python -m agents.evaluate mesher")
     p.add_argument("--domains", default=None, help="folder of JSON domains (default ../shared/domains)")

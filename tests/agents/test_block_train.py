@@ -47,3 +47,18 @@ def test_a_block_run_clones_checkpoints_resumes_and_ships_an_actor_that_acts_lik
         obs, _ = env.reset(options={"domain": d})
         theirs, _ = model.predict(obs, deterministic=True)
         np.testing.assert_allclose(policy.act(obs), theirs, atol=1e-5)
+
+
+def test_the_evaluation_compares_the_agent_the_splitter_and_no_decomposition(tmp_path):
+    from agents.block.evaluate import evaluate_block, main, table
+    from agents.hole.domains import holed_domain
+
+    train_block(small(tmp_path, total_steps=10))
+    L = holed_domain(np.array([(0, 0), (1, 0), (1, 0.4), (0.4, 0.4), (0.4, 1), (0, 1)]), [], 1 / 12, "L")
+    rows = evaluate_block({"tiny": [L]}, tmp_path / "run" / "last.pt")
+    assert set(rows["tiny"]) == {"agent", "geometric", "none"}
+    geo = rows["tiny"]["geometric"]["auto"][0]
+    assert geo["blocks"] == 2 and geo["meshed"] and geo["sj"].min() > 0
+    lines, summary = table(rows)
+    assert len(lines) == 1 + 3 * 2 and summary["tiny"]["none"]["auto"]["done"] == 1.0
+    assert main(["--weights", str(tmp_path / "missing.pt"), "--domains", "1", "--no-freemesh"]) == 2
