@@ -5,7 +5,9 @@ the same way and differ only in their environment, networks and cloning loss, wh
 :class:`SacTask` gives: an optional warm start by behaviour cloning from the environment's
 ``expert_action()`` (``bc_demo_steps`` expert transitions into the replay buffer, then
 ``bc_steps`` gradient steps of the task's cloning loss; ``learning_starts`` is then 0), an
-optional critic warm-up (``actor_freeze_steps``: the actor fixed for the first SAC updates),
+optional critic warm-up (``actor_freeze_steps``: the actor fixed for the first SAC updates), an
+optional cloning term kept on (``bc_interleave``: that many cloning steps on the demonstrations,
+kept apart from the replay buffer, after each SAC update once the actor may move),
 periodic validation of the deterministic policy on fixed domains (``RUN/progress.csv``,
 TensorBoard scalars, the best actor kept as ``RUN/<name>.pt`` with its card), and checkpoints
 (the model with its optimisers and temperature, the replay buffer, the counters and the wall
@@ -18,9 +20,11 @@ The options are a :class:`SacArgs` (each agent's subclass adds its own).
 
 from __future__ import annotations
 
+import copy
 import csv
 import dataclasses
 import json
+import pickle
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -50,6 +54,7 @@ class SacArgs:
     bc_demo_steps: int = 0
     bc_steps: int = 0
     actor_freeze_steps: int = 0  # SAC steps with the actor frozen (the critics learn the cloned policy first)
+    bc_interleave: int = 0  # cloning steps on the demonstrations after each SAC update (keeps the actor near them)
     ent_coef: str = "auto"  # SB3's ent_coef: "auto", "auto_<initial>" or a fixed float
     ckpt_every: int = 5_000
     eval_every: int = 2_500
@@ -71,7 +76,8 @@ class SacTask:
         policy: SB3's policy name (``"CnnPolicy"``, ``"MultiInputPolicy"``).
         policy_kwargs: ``config -> dict`` for SB3's ``policy_kwargs``.
         config_of: ``args -> config`` (a dataclass, saved on the card).
-        clone: ``(model, args) -> losses``: the behaviour-cloning steps on the replay buffer.
+        clone: ``(model, args, steps, buffer) -> losses``: ``steps`` behaviour-cloning steps on
+            ``buffer`` (a replay buffer of demonstrations).
         save: ``(actor_state_dict, path, config, card) -> None``.
         trained_by: ``args -> str``, the command that makes the run.
         progress: ``(key, (domain, last info) -> float)``: the task's own validation figure.
@@ -147,9 +153,13 @@ def train_sac(args, task: SacTask) -> Path:
     set_random_seed(args.seed + (meta.get("steps", 0) if resumed else 0))
     env = task.make_env(args, args.seed + (meta.get("steps", 0) if resumed else 0))
     run.mkdir(parents=True, exist_ok=True)
+    demos = None
     if resumed:
         model = SAC.load(ckpt / "model.zip", env=env, device="cpu", tensorboard_log=str(run / "tb"))
         model.load_replay_buffer(ckpt / "replay.pkl")
+        if (ckpt / "demos.pkl").exists():
+            with open(ckpt / "demos.pkl", "rb") as fh:
+                demos = pickle.load(fh)
     else:
         model = SAC(
             task.policy, env, learning_rate=args.lr, buffer_size=args.buffer_size,
@@ -162,7 +172,9 @@ def train_sac(args, task: SacTask) -> Path:
         if args.bc_demo_steps:
             t = time.perf_counter()
             collect_demos(model, env, args.bc_demo_steps)
-            losses = task.clone(model, args) if args.bc_steps else []
+            if args.bc_interleave:
+                demos = copy.deepcopy(model.replay_buffer)
+            losses = task.clone(model, args, args.bc_steps, model.replay_buffer) if args.bc_steps else []
             meta["bc"] = {"demo_steps": args.bc_demo_steps, "bc_steps": args.bc_steps,
                           "final_loss": float(np.mean(losses[-50:])) if losses else None,
                           "seconds": time.perf_counter() - t}
@@ -186,6 +198,10 @@ def train_sac(args, task: SacTask) -> Path:
         (ckpt / "model.tmp.zip").replace(ckpt / "model.zip")
         model.save_replay_buffer(ckpt / "replay.tmp.pkl")
         (ckpt / "replay.tmp.pkl").replace(ckpt / "replay.pkl")
+        if demos is not None and not (ckpt / "demos.pkl").exists():  # written once: they do not change
+            with open(ckpt / "demos.tmp.pkl", "wb") as fh:
+                pickle.dump(demos, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            (ckpt / "demos.tmp.pkl").replace(ckpt / "demos.pkl")
         meta.update(steps=int(model.num_timesteps), wall_s=wall0 + time.perf_counter() - t0)
         (ckpt / "meta.json.tmp").write_text(json.dumps(meta, indent=2))
         (ckpt / "meta.json.tmp").replace(meta_path)
@@ -225,6 +241,9 @@ def train_sac(args, task: SacTask) -> Path:
             if thaw_at is not None and n == thaw_at + 1:  # step n's update comes after this call
                 freeze_actor(False)
                 print(f"actor thawed at step {n}", flush=True)
+            if demos is not None and (thaw_at is None or n > thaw_at + 1):
+                losses = task.clone(self.model, args, args.bc_interleave, demos)
+                self.logger.record("train/bc_loss", float(np.mean(losses)))
             if n % args.eval_every == 0:
                 score = validate()
                 for k, v in score.items():

@@ -12,7 +12,8 @@ Warm start, optional: ``--bc-demo-steps`` transitions of the geometric splitter 
 environment's expert, which replays ``dmsh_cad.decompose``'s splits exactly) and ``--bc-steps``
 Adam steps of the actor's deterministic a0 towards the splitter's (mean squared error: the
 steering has no wrap); ``--actor-freeze-steps`` then keeps the actor fixed while the critics
-learn its values.
+learn its values, and ``--bc-interleave K`` goes on cloning (K steps on the demonstrations after
+every SAC update).
 """
 
 from __future__ import annotations
@@ -77,12 +78,14 @@ def _reflex_removed(domain, info) -> float:
     return before - info["reflex_left"]
 
 
-def behaviour_clone(model, steps: int, batch: int) -> list[float]:
-    """``steps`` Adam steps of the actor's deterministic a0 towards the demonstrations' (MSE)."""
+def behaviour_clone(model, steps: int, batch: int, buffer=None) -> list[float]:
+    """``steps`` Adam steps of the actor's deterministic a0 towards the demonstrations' (MSE) in
+    ``buffer`` (default the model's replay buffer)."""
     losses = []
     actor = model.actor
+    buffer = model.replay_buffer if buffer is None else buffer
     for _ in range(steps):
-        data = model.replay_buffer.sample(batch)
+        data = buffer.sample(batch)
         loss = ((actor(data.observations, deterministic=True) - data.actions) ** 2).mean()
         actor.optimizer.zero_grad()
         loss.backward()
@@ -112,14 +115,14 @@ def _trained_by(args: BlockArgs) -> str:
         f"python -m agents.train block --run-dir {args.run_dir} --seed {args.seed} "
         f"--total-steps {args.total_steps} --bc-demo-steps {args.bc_demo_steps} --bc-steps {args.bc_steps} "
         f"--image-size {args.image_size} --batch-size {args.batch_size} "
-        f"--actor-freeze-steps {args.actor_freeze_steps} --ent-coef {args.ent_coef}"
+        f"--actor-freeze-steps {args.actor_freeze_steps} --bc-interleave {args.bc_interleave} --ent-coef {args.ent_coef}"
     )
 
 
 BLOCK_TASK = SacTask(
     name="block", title="dmsh-cad block-decomposition agent (SAC, dual-view CNN + vector MLP)",
     make_env=make_env, validation=_validation, policy="MultiInputPolicy", policy_kwargs=_policy_kwargs,
-    config_of=config_of, clone=lambda model, args: behaviour_clone(model, args.bc_steps, args.batch_size),
+    config_of=config_of, clone=lambda model, args, steps, buffer: behaviour_clone(model, steps, args.batch_size, buffer),
     save=_save, trained_by=_trained_by, progress=("reflex_removed", _reflex_removed),
 )
 """The block agent's side of :func:`agents.sac_runs.train_sac`."""

@@ -135,16 +135,18 @@ def bc_loss(pred, target):
     return torch.minimum(d1, d2).mean()
 
 
-def behaviour_clone(model, steps: int, batch: int, augment: bool = True, seed: int = 0) -> list[float]:
+def behaviour_clone(model, steps: int, batch: int, augment: bool = True, seed: int = 0, buffer=None) -> list[float]:
     """``steps`` Adam steps of the actor's deterministic action towards the demonstrations'
-    (:func:`bc_loss`), each batch under random symmetries (:func:`dihedral`) when ``augment``."""
+    (:func:`bc_loss`) in ``buffer`` (default the model's replay buffer), each batch under random
+    symmetries (:func:`dihedral`) when ``augment``."""
     import torch
 
     gen = torch.Generator().manual_seed(seed)
     losses = []
     actor = model.actor
+    buffer = model.replay_buffer if buffer is None else buffer
     for _ in range(steps):
-        data = model.replay_buffer.sample(batch)
+        data = buffer.sample(batch)
         obs, target = data.observations, data.actions
         if augment:
             obs, target = dihedral(obs, target, gen)
@@ -166,8 +168,8 @@ def _policy_kwargs(config) -> dict:
     )
 
 
-def _clone(model, args: HoleArgs) -> list[float]:
-    return behaviour_clone(model, args.bc_steps, args.batch_size, augment=not args.no_augment, seed=args.seed)
+def _clone(model, args: HoleArgs, steps: int, buffer) -> list[float]:
+    return behaviour_clone(model, steps, args.batch_size, augment=not args.no_augment, seed=args.seed, buffer=buffer)
 
 
 def _save(state, path, config, card) -> None:
@@ -181,7 +183,7 @@ def _trained_by(args: HoleArgs) -> str:
         f"python -m agents.train hole --run-dir {args.run_dir} --seed {args.seed} "
         f"--total-steps {args.total_steps} --bc-demo-steps {args.bc_demo_steps} "
         f"--bc-steps {args.bc_steps} --image-size {args.image_size} --batch-size {args.batch_size}"
-        f" --actor-freeze-steps {args.actor_freeze_steps} --ent-coef {args.ent_coef}"
+        f" --actor-freeze-steps {args.actor_freeze_steps} --bc-interleave {args.bc_interleave} --ent-coef {args.ent_coef}"
         + (" --no-augment" if args.no_augment else "")
     )
 

@@ -62,3 +62,16 @@ def test_the_evaluation_compares_the_agent_the_splitter_and_no_decomposition(tmp
     lines, summary = table(rows)
     assert len(lines) == 1 + 3 * 2 and summary["tiny"]["none"]["auto"]["done"] == 1.0
     assert main(["--weights", str(tmp_path / "missing.pt"), "--domains", "1", "--no-freemesh"]) == 2
+
+
+def test_interleaved_cloning_keeps_its_demonstrations_apart_and_across_a_resume(tmp_path):
+    import pickle
+
+    train_block(small(tmp_path, total_steps=12, bc_interleave=2, actor_freeze_steps=4))
+    ckpt = tmp_path / "run" / "checkpoint"
+    with open(ckpt / "demos.pkl", "rb") as fh:
+        demos = pickle.load(fh)
+    assert demos.size() == 24  # the 24 demonstrations only, none of the agent's steps
+    train_block(small(tmp_path, total_steps=20, bc_interleave=2, resume=True))
+    assert json.loads((ckpt / "meta.json").read_text())["steps"] == 20
+    assert json.loads((tmp_path / "run" / "last.json").read_text())["args"]["bc_interleave"] == 2
