@@ -13,7 +13,7 @@ import numpy as np
 
 from agents.geometry.loops import roll
 
-__all__ = ["corner_jacobians", "scaled_jacobian", "scaled_jacobian_3d", "quality_summary"]
+__all__ = ["corner_jacobians", "corner_scaled_jacobian", "sine_of", "scaled_jacobian", "scaled_jacobian_3d", "quality_summary"]
 
 
 def _corner_vectors(points: np.ndarray, quads: np.ndarray):
@@ -37,11 +37,17 @@ def corner_jacobians(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
 def corner_scaled_jacobian(e1: np.ndarray, e2: np.ndarray) -> np.ndarray:
     """Scaled Jacobian of 2D corners given their edge vectors ``(..., 2)``: e1 to the next node,
     e2 to the previous one; -1 where an edge has no length."""
-    crs = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
-    den = np.linalg.norm(e1, axis=-1) * np.linalg.norm(e2, axis=-1)
+    x1, y1, x2, y2 = e1[..., 0], e1[..., 1], e2[..., 0], e2[..., 1]
+    return sine_of(x1 * y2 - y1 * x2, np.sqrt(x1 * x1 + y1 * y1), np.sqrt(x2 * x2 + y2 * y2))
+
+
+def sine_of(cross: np.ndarray, len1: np.ndarray, len2: np.ndarray) -> np.ndarray:
+    """``cross / (len1 * len2)``, -1 where a length is 0: a corner's scaled Jacobian from its
+    cross product and its edges' lengths (which callers may share between corners; the lengths
+    are ``sqrt(x * x + y * y)``, the same arithmetic as ``np.linalg.norm``)."""
+    den = len1 * len2
     with np.errstate(invalid="ignore", divide="ignore"):
-        out = np.where(den > 0, crs / np.where(den > 0, den, 1.0), -1.0)
-    return out
+        return np.where(den > 0, cross / np.where(den > 0, den, 1.0), -1.0)
 
 
 def scaled_jacobian(points: np.ndarray, quads: np.ndarray) -> np.ndarray:

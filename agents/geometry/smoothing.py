@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .quality import corner_scaled_jacobian, scaled_jacobian
+from .quality import corner_scaled_jacobian, scaled_jacobian, sine_of
 
 __all__ = [
     "node_quads",
@@ -176,16 +176,27 @@ class _Rings:
         take = lambda off: np.take_along_axis(ring, ((k + off) % 4)[..., None], axis=2)[..., 0]  # noqa: E731
         self.A, self.D, self.B = pts[take(1)], pts[take(2)], pts[take(3)]
         self.cd = corner_scaled_jacobian(self.B - self.D, self.A - self.D)  # (G, R)
+        # what quality() needs of A, B and D, per (G, 1, R): coordinates, D - A, D - B, lengths
+        A, B, D = self.A[:, None], self.B[:, None], self.D[:, None]
+        self._ax, self._ay, self._bx, self._by = A[..., 0], A[..., 1], B[..., 0], B[..., 1]
+        da, db = D - A, D - B
+        self._dax, self._day, self._dbx, self._dby = da[..., 0], da[..., 1], db[..., 0], db[..., 1]
+        self._lda = np.sqrt(self._dax * self._dax + self._day * self._day)
+        self._ldb = np.sqrt(self._dbx * self._dbx + self._dby * self._dby)
         self.n = 4.0 * counts
 
     def quality(self, X: np.ndarray) -> np.ndarray:
         """``(G, C)`` min corner scaled Jacobian of each node's quads, node g at ``X[g, c]``,
         plus 0.2 times their mean (the mean breaks near-ties toward better quads overall)."""
-        x = X[:, :, None, :]  # (G, C, 1, 2)
-        A, B, D = self.A[:, None], self.B[:, None], self.D[:, None]
-        ci = corner_scaled_jacobian(A - x, B - x)
-        ca = corner_scaled_jacobian(D - A, x - A)
-        cb = corner_scaled_jacobian(x - B, D - B)
+        # the three corners that move with x, from two vectors x -> A, x -> B and their lengths
+        # (x - A is exactly -(A - x), so each length serves two corners)
+        x, y = X[:, :, None, 0], X[:, :, None, 1]  # (G, C, 1)
+        ax, ay = self._ax - x, self._ay - y
+        bx, by = self._bx - x, self._by - y
+        la, lb = np.sqrt(ax * ax + ay * ay), np.sqrt(bx * bx + by * by)
+        ci = sine_of(ax * by - ay * bx, la, lb)
+        ca = sine_of(self._dax * -ay - self._day * -ax, self._lda, la)
+        cb = sine_of(-bx * self._dby - -by * self._dbx, lb, self._ldb)
         cd = np.broadcast_to(self.cd[:, None], ci.shape)
         corners = np.stack([ci, ca, cb, cd], axis=-1)  # (G, C, R, 4)
         mn = corners.min(axis=(2, 3))
