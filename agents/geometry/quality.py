@@ -46,8 +46,7 @@ def sine_of(cross: np.ndarray, len1: np.ndarray, len2: np.ndarray) -> np.ndarray
     cross product and its edges' lengths (which callers may share between corners; the lengths
     are ``sqrt(x * x + y * y)``, the same arithmetic as ``np.linalg.norm``)."""
     den = len1 * len2
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(den > 0, cross / np.where(den > 0, den, 1.0), -1.0)
+    return np.divide(cross, den, out=np.full(np.broadcast(cross, den).shape, -1.0), where=den > 0)
 
 
 def scaled_jacobian(points: np.ndarray, quads: np.ndarray) -> np.ndarray:

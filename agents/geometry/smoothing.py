@@ -197,10 +197,10 @@ class _Rings:
         ci = sine_of(ax * by - ay * bx, la, lb)
         ca = sine_of(self._dax * -ay - self._day * -ax, self._lda, la)
         cb = sine_of(-bx * self._dby - -by * self._dbx, lb, self._ldb)
-        cd = np.broadcast_to(self.cd[:, None], ci.shape)
-        corners = np.stack([ci, ca, cb, cd], axis=-1)  # (G, C, R, 4)
-        mn = corners.min(axis=(2, 3))
-        tot = (corners.sum(axis=3) * self.valid[:, None]).sum(axis=2)
+        cd = self.cd[:, None]
+        # the four corners' minimum and sum (in this order: numpy sums four values left to right)
+        mn = np.minimum(np.minimum(np.minimum(ci, ca), cb), cd).min(axis=2)
+        tot = ((ci + ca + cb + cd) * self.valid[:, None]).sum(axis=2)
         return mn + 0.2 * tot / self.n[:, None]
 
 
