@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from agents.dump_blocks import dump_blocks  # noqa: E402
-from agents.geometry.quality import scaled_jacobian  # noqa: E402
+from agents.geometry.quality import irregular_share, scaled_jacobian  # noqa: E402
 from dmsh_cad.errors import MeshingError  # noqa: E402
 from dmsh_cad.planar import METHODS, mesh_regions_agent  # noqa: E402
 
@@ -46,13 +46,9 @@ def default_models() -> list[Path]:
 
 def irregular_counts(quads: np.ndarray, n_boundary: int) -> tuple[int, int]:
     """(irregular, interior) node counts of a block mesh whose first ``n_boundary`` nodes are
-    its boundary (valence: distinct edges at the node)."""
-    q = np.asarray(quads, dtype=np.int64)
-    e = np.unique(np.sort(np.stack([q, np.roll(q, -1, axis=1)], axis=-1).reshape(-1, 2), axis=1), axis=0)
-    valence = np.bincount(e.ravel(), minlength=int(q.max()) + 1)
-    interior = np.unique(q)
-    interior = interior[interior >= n_boundary]
-    return int(np.sum(valence[interior] != 4)), int(len(interior))
+    its boundary: :func:`irregular_share` times the interior nodes, so that blocks pool."""
+    interior = int(np.sum(np.unique(quads) >= n_boundary))
+    return int(round(irregular_share(quads) * interior)), interior
 
 
 def blocks_of(path: Path, lo: int, hi: int) -> list[tuple[np.ndarray, list[np.ndarray]]]:
