@@ -11,6 +11,11 @@ min 0.590 -> 0.571, mean 0.926 -> 0.934, irregular 0.190 -> 0.108; base_interfac
 0.511, 0.964 -> 0.965, 0.087 -> 0.078). The cylinder (mapped faces only) moved that day without
 a change of its mesh's method: a fresh install of the dependencies gives its points other last
 bits (the hashes hold for one install; a new resolution of numpy or OCP can move them all).
+On 2026-12-22 a fresh install (numpy 2.4.6, scipy 1.17.1, shapely 2.2.0, OCP 7.9.3.1.1) gave all
+four meshes the same quads and quality with other last bits in their points, and the pins failed
+in a fresh clone: a pin is now the quads exactly (their SHA-256) and the points within a tolerance
+of a fixed weighted sum (:func:`points_print`), which last-bit noise cannot move and any node that
+moves by more than about 1e-9 of the part's size does.
 A change that alters meshes on purpose moves the pin, with a before/after table in its commit.
 ``decompose="none"`` is the pipeline without the decompose and intervals stages (the T-join
 parity, no cuts, no submapping): it still reproduces these meshes exactly.
@@ -30,23 +35,44 @@ import dmsh_cad  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 
 PINNED = {
-    "samples/step/bracket.step": (3113, "018353fad985866d"),
-    "samples/step/trimesh_base_interface.step": (16908, "7f2975a920068e57"),
-    "samples/step/cylinder.step": (994, "39a2d296303c332c"),
-    "tests/data/mechanism_assembly_support_bearing_shaft.stp": (1604, "e6c0803a783f0be8"),
+    "samples/step/bracket.step": (3113, "6f4b74e56d4f752f", (56.726279, -545.320992, 139.343679)),
+    "samples/step/trimesh_base_interface.step": (16908, "39419e7f69885fc9", (-494.502659, 20974.065288, 45.823822)),
+    "samples/step/cylinder.step": (994, "4d3ae5ac5b3ab108", (-34.154447, 6.251828, 5.743363)),
+    "tests/data/mechanism_assembly_support_bearing_shaft.stp": (1604, "5b8f3dc5d6820a6e", (256.350632, -730.916311, 163.107347)),
 }
 
 
-def mesh_hash(mesh) -> str:
-    """First 16 hex digits of the SHA-256 of the points' and quads' bytes."""
-    data = np.ascontiguousarray(mesh.points).tobytes() + np.ascontiguousarray(mesh.quads).tobytes()
-    return hashlib.sha256(data).hexdigest()[:16]
+def quads_hash(mesh) -> str:
+    """First 16 hex digits of the SHA-256 of the quads' bytes (int64): the topology, exactly."""
+    return hashlib.sha256(np.ascontiguousarray(mesh.quads, dtype=np.int64).tobytes()).hexdigest()[:16]
+
+
+def points_print(points: np.ndarray) -> np.ndarray:
+    """``(3,)`` the points summed with weights ``cos(0.7071 i)``: a node moved by ``d`` moves it
+    by up to ``d``, the rounding of a fresh install by far less than :data:`PRINT_TOL`."""
+    return np.cos(np.arange(len(points)) * 0.7071) @ np.asarray(points, dtype=float)
+
+
+#: how far the points' print may differ from the pin (the pins are rounded to 1e-6; a fresh
+#: install's last bits move it by about 1e-10)
+PRINT_TOL = 2e-6
+
+
+def test_the_print_sees_one_node_move():
+    """The print is no test that cannot fail: one node moved by 1e-5 moves it past the tolerance."""
+    rng = np.random.default_rng(0)
+    pts = rng.random((1000, 3)) * 100
+    moved = pts.copy()
+    moved[417, 1] += 1e-5
+    assert np.abs(points_print(moved) - points_print(pts)).max() > PRINT_TOL
+    assert np.abs(points_print(pts * (1 + 1e-15)) - points_print(pts)).max() < PRINT_TOL
 
 
 @pytest.mark.occ
 @pytest.mark.parametrize("path", sorted(PINNED))
 def test_mesh_is_pinned(path):
-    quads, digest = PINNED[path]
+    quads, digest, pr = PINNED[path]
     mesh = dmsh_cad.mesh_step(ROOT / path, workers=1, decompose="none")
     assert len(mesh.quads) == quads
-    assert mesh_hash(mesh) == digest
+    assert quads_hash(mesh) == digest
+    np.testing.assert_allclose(points_print(mesh.points), pr, rtol=0, atol=PRINT_TOL)
