@@ -113,19 +113,104 @@ def _sample(model: ob.BRepModel, counts, spacing, fractions) -> EdgeSampling:
     V = len(model.vertices)
     off = np.zeros(len(model.edges) + 1, dtype=np.int64)
     off[0] = V
-    params, xyz_parts = {}, [model.vertices]
+    fracs, params, xyzs = {}, {}, {}
     for e in model.edges:
         sp = spacing.get(e.index)
         n = int(counts[e.index])
         fr = None if sp is None else node_fractions(sp, n)
         if fractions is not None and e.index in fractions:
             fr = fractions[e.index]
-        tt, xyz = ob.sample_edge(model, e.index, n, fr)
-        params[e.index] = tt
-        xyz_parts.append(xyz[1:-1])
-        off[e.index + 1] = off[e.index] + len(tt) - 2
+        fracs[e.index] = np.arange(n + 1) / n if fr is None else np.asarray(fr, dtype=float)
+        params[e.index], xyzs[e.index] = ob.sample_edge(model, e.index, n, fr)
+    open_spikes(model, fracs, params, xyzs)
+    for e in model.edges:
+        off[e.index + 1] = off[e.index] + len(params[e.index]) - 2
     ends = np.array([e.vertices for e in model.edges], dtype=np.int64).reshape(-1, 2)
-    return EdgeSampling(np.asarray(counts, dtype=np.int64), params, off, ends, np.concatenate(xyz_parts))
+    xyz = np.concatenate([model.vertices] + [xyzs[e.index][1:-1] for e in model.edges])
+    return EdgeSampling(np.asarray(counts, dtype=np.int64), params, off, ends, xyz)
+
+
+#: two edges of a wire whose first chords from the vertex they share meet at less than this
+#: angle make a spike (:func:`open_spikes`)
+SPIKE_ANGLE = np.deg2rad(10.0)
+#: the first segment of an edge at a spike may shrink to these shares of its length (no more:
+#: at half its length its nodes stand half a segment off the other edge's all along the wedge,
+#: and the quads that fill it are slivers; the M6 screw's 2.2-degree thread run-out: 0.033)
+SPIKE_SHRINK = (0.625, 0.75, 0.875, 1.0)
+
+
+def _spike_pairs(model: ob.BRepModel, xyzs) -> list[tuple[float, int, int, int]]:
+    """``(angle, vertex, edge, edge)`` of every two edges consecutive in a wire whose first
+    chords from their shared vertex meet at less than :data:`SPIKE_ANGLE`, sharpest first."""
+    out = set()
+    for f in model.faces:
+        for w in f.wires:
+            es = [ei for ei, _ in w if not model.edges[ei].degenerate]
+            for a, b in zip(es, es[1:] + es[:1]):
+                ea, eb = model.edges[a], model.edges[b]
+                if a == b or len(xyzs[a]) < 3 or len(xyzs[b]) < 3:
+                    continue
+                for v in set(ea.vertices) & set(eb.vertices):
+                    if ea.vertices[0] == ea.vertices[1] or eb.vertices[0] == eb.vertices[1]:
+                        continue
+                    ang = _chord_angle(model.vertices[v], _first(ea, v, xyzs[a]), _first(eb, v, xyzs[b]))
+                    if ang < SPIKE_ANGLE:
+                        out.add((ang, int(v), *sorted((int(a), int(b)))))
+    return sorted(out)
+
+
+def _first(edge, v: int, xyz: np.ndarray) -> np.ndarray:
+    """The edge's node next to its vertex ``v``."""
+    return xyz[1] if edge.vertices[0] == v else xyz[-2]
+
+
+def _chord_angle(at: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
+    a, b = p - at, q - at
+    na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
+    if na == 0 or nb == 0:
+        return np.pi
+    return float(np.arccos(np.clip(a @ b / (na * nb), -1.0, 1.0)))
+
+
+def open_spikes(model: ob.BRepModel, fracs: dict, params: dict, xyzs: dict) -> None:
+    """At a spike (:func:`_spike_pairs`) the quad in the corner can be no better than the
+    angle between the two first chords, and on curved edges that angle depends on where the
+    first nodes lie: each edge's first node moves toward the vertex (to one of
+    :data:`SPIKE_SHRINK` of its segment) where that opens the angle most. Counts, and so
+    parity, are unchanged; every edge is still sampled once, each end moved at most once.
+    Updates ``fracs``, ``params`` and ``xyzs`` in place."""
+    done: set[tuple[int, int]] = set()
+    for ang, v, a, b in _spike_pairs(model, xyzs):
+        at = model.vertices[v]
+        options = []
+        for e in (a, b):
+            ed = model.edges[e]
+            k = 1 if ed.vertices[0] == v else len(fracs[e]) - 2
+            end = 0.0 if k == 1 else 1.0
+            if (e, k) in done:
+                options.append([(1.0, _first(ed, v, xyzs[e]), k, fracs[e][k])])
+                continue
+            fs = end + np.array(SPIKE_SHRINK) * (fracs[e][k] - end)
+            order = np.argsort(fs)
+            _, pts = ob.sample_edge(model, e, len(fs) + 1, np.r_[0.0, fs[order], 1.0])
+            at_f = dict(zip(order, pts[1:-1]))
+            options.append([(s, at_f[i], k, fs[i]) for i, s in enumerate(SPIKE_SHRINK)])
+        best = max(
+            ((_chord_angle(at, pa, pb), sa == 1.0 and sb == 1.0, (a, ka, fa), (b, kb, fb)) for sa, pa, ka, fa in options[0] for sb, pb, kb, fb in options[1]),
+            key=lambda t: (t[0], t[1]),
+        )
+        if best[0] <= ang + SPIKE_GAIN:
+            continue
+        for e, k, f in best[2:]:
+            done.add((e, k))
+            if f != fracs[e][k]:
+                fracs[e] = fracs[e].copy()
+                fracs[e][k] = f
+                params[e], xyzs[e] = ob.sample_edge(model, e, len(fracs[e]) - 1, fracs[e])
+
+
+#: the least gain in angle (radians) worth moving a spike's first nodes
+SPIKE_GAIN = np.deg2rad(0.1)
 
 
 def crossing_chord_edges(model: ob.BRepModel, sampling: EdgeSampling) -> set[int]:

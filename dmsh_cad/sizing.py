@@ -274,7 +274,11 @@ def match_strip_sides(model: BRepModel, n: np.ndarray, *, width_factor: float = 
     chains, the long sides, and ``w`` is below ``width_factor`` mean segment lengths. Both sides
     get the larger of their two counts, split over each side's edges in proportion to their
     lengths, so that node i of one side faces node i of the other, never fewer on an edge than it
-    had (one that would need more than twice its longer side is left alone). A sheet edge
+    had (one that would need more than twice its longer side is left alone), except that an
+    edge under :data:`TINY_SHARE` of its side whose spacing alone would grow the count past
+    :data:`TINY_RELIEF` times the longer side takes its proportional share (the M6 screw's root
+    flat: a 1.2 mm edge refined 170 mm sides 1.8x, and the flank beside them met 2.4 times the
+    nodes on one side as on the other). A sheet edge
     (:func:`sheet_edge` at ``size``) whose sides already agree keeps its counts, its sides
     evenly spaced like the matched ones (graded nodes on one side only would skew every quad of
     its one row). That can change face parities
@@ -300,19 +304,20 @@ def match_strip_sides(model: BRepModel, n: np.ndarray, *, width_factor: float = 
                 continue
             # enough nodes that no edge of either side gets fewer segments than it has (at most
             # twice the longer side; beyond that the strip is left to the mesher)
-            S = max(sides)
-            for c in chains:
-                Lc = lengths[c].sum()
-                for k in c:
-                    if n[wire[k]] >= 2:
-                        S = max(S, int(np.ceil(n[wire[k]] * Lc / lengths[k] - 1e-9)))
-            if S > 2 * max(sides):
+            floors = [np.array([n[wire[k]] for k in c], dtype=np.int64) for c in chains]
+            S = _matched_total(sides, lengths, chains, floors)
+            if S > TINY_RELIEF * max(sides):
+                # a tiny edge of a side (a thread flat's end) would refine the whole strip to
+                # its own spacing: it takes its share of the sides' count instead
+                relieved = [np.where(lengths[c] < TINY_SHARE * lengths[c].sum(), 1, fl) for c, fl in zip(chains, floors)]
+                S_relieved = _matched_total(sides, lengths, chains, relieved)
+                if S_relieved <= TINY_RELIEF * max(sides):
+                    S, floors = S_relieved, relieved
+            if S > STRIP_GROWTH * max(sides):
                 continue
-            wants = []
-            for c in chains:
-                wants.append(_split_count(S, lengths[c], floor=np.array([n[wire[k]] for k in c])))
+            wants = [_split_count(S, lengths[c], floor=fl) for c, fl in zip(chains, floors)]
             S = max(sum(w) for w in wants)
-            wants = [_split_count(S, lengths[c], floor=np.array([n[wire[k]] for k in c])) for c in chains]
+            wants = [_split_count(S, lengths[c], floor=fl) for c, fl in zip(chains, floors)]
             if sum(wants[0]) != sum(wants[1]):
                 continue
             for c, want in zip(chains, wants):
@@ -324,6 +329,28 @@ def match_strip_sides(model: BRepModel, n: np.ndarray, *, width_factor: float = 
         if not changed:
             break
     return n, frozen
+
+
+#: a strip's sides are matched only where that takes at most this many times its longer side's
+#: count (more, and the strip is left to the interval assignment and the mesher)
+STRIP_GROWTH = 2.0
+#: an edge shorter than this share of its side of a strip ...
+TINY_SHARE = 0.02
+#: ... whose spacing would grow the matched count past this many times the longer side's takes
+#: its proportional share of the count instead (:func:`match_strip_sides`)
+TINY_RELIEF = 1.25
+
+
+def _matched_total(sides: list[int], lengths: np.ndarray, chains, floors) -> int:
+    """The least count both sides of a strip can share with each edge keeping at least its
+    floor when the count is split in proportion to the lengths."""
+    S = max(sides)
+    for c, fl in zip(chains, floors):
+        Lc = lengths[c].sum()
+        for k, m in zip(c, fl):
+            if m >= 2:
+                S = max(S, int(np.ceil(m * Lc / lengths[k] - 1e-9)))
+    return S
 
 
 def _split_count(total: int, lengths: np.ndarray, floor=None) -> list[int]:
