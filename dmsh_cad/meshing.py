@@ -17,7 +17,7 @@ from .errors import MeshingError
 from .executors import get_executor
 from .planar import run_methods_many
 
-__all__ = ["PlanarResult", "mesh_blocks", "mesh_chunk"]
+__all__ = ["PlanarResult", "mesh_blocks", "mesh_chunk", "chunk_order"]
 
 #: per block ``(xy, quads, block_info)``, or ``(None, None, {"error": message})``
 PlanarResult = tuple
@@ -26,8 +26,11 @@ PlanarResult = tuple
 CHUNK_MAX = 32
 #: with one worker, blocks go in chunks of this many (one agent batch each)
 CHUNK_SERIAL = 16
-#: at most this many blocks are meshed in this process whatever the executor
+#: at most this many blocks are meshed in this process whatever the executor ...
 SERIAL_MAX_BLOCKS = 4
+#: ... when they hold at most this many boundary points in all (two large faces meshed whole
+#: again by "auto" took 2.5 s each on nist_ctc01: worth a pool of two)
+SERIAL_MAX_POINTS = 400
 
 
 def mesh_chunk(jobs: Sequence[tuple]) -> list[PlanarResult]:
@@ -59,10 +62,37 @@ def mesh_blocks(
     run = get_executor(executor)
     workers = os.cpu_count() or 1 if workers is None else max(1, int(workers))
     jobs = [(b.points, list(b.loops), tuple(order), b.corner_types) for b in blocks]
-    per = max(1, min(CHUNK_MAX, len(jobs) // (4 * workers))) if workers > 1 else CHUNK_SERIAL
-    chunks = [jobs[k : k + per] for k in range(0, len(jobs), per)]
-    ends = np.minimum(np.arange(1, len(chunks) + 1) * per, len(jobs))
-    tick = (lambda k: progress(int(ends[k - 1]), len(jobs))) if progress else None
-    if len(jobs) <= SERIAL_MAX_BLOCKS:
+    if len(jobs) <= SERIAL_MAX_BLOCKS and sum(len(b.points) for b in blocks) <= SERIAL_MAX_POINTS:
         workers = 1
-    return [r for chunk in run(mesh_chunk, chunks, workers, tick) for r in chunk]
+    groups = chunk_order([len(b.points) for b in blocks], workers)
+    ends = np.cumsum([len(g) for g in groups])
+    tick = (lambda k: progress(int(ends[k - 1]), len(jobs))) if progress else None
+    out: list = [None] * len(jobs)
+    for g, res in zip(groups, run(mesh_chunk, [[jobs[i] for i in g] for g in groups], workers, tick)):
+        for i, r in zip(g, res):
+            out[i] = r
+    return out
+
+
+def chunk_order(sizes: Sequence[int], workers: int) -> list[list[int]]:
+    """The blocks (by index) of each chunk, in the order the chunks are handed out.
+
+    One worker: runs of :data:`CHUNK_SERIAL` in block order. More: the largest blocks first
+    (cost taken as boundary points ** 1.5), each chunk filled up to a quarter of a worker's
+    share of the cost and at most :data:`CHUNK_MAX` blocks, so that a large face is not left
+    to run alone at the end while the other workers wait (longest first)."""
+    n = len(sizes)
+    if workers <= 1:
+        return [list(range(k, min(k + CHUNK_SERIAL, n))) for k in range(0, n, CHUNK_SERIAL)]
+    cost = np.asarray(sizes, dtype=float) ** 1.5
+    budget = cost.sum() / (4 * workers)
+    groups, cur, c = [], [], 0.0
+    for i in np.argsort(-cost, kind="stable"):
+        if cur and (c + cost[i] > budget or len(cur) >= CHUNK_MAX):
+            groups.append(cur)
+            cur, c = [], 0.0
+        cur.append(int(i))
+        c += cost[i]
+    if cur:
+        groups.append(cur)
+    return groups

@@ -1,0 +1,52 @@
+"""The mesh stage's scheduling: which blocks share a chunk, and when a pool is worth starting."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from dmsh_cad import executors, meshing
+from dmsh_cad.meshing import CHUNK_MAX, CHUNK_SERIAL, chunk_order, mesh_blocks
+
+
+def test_one_worker_keeps_the_block_order():
+    assert chunk_order([5] * 40, 1) == [list(range(k, min(k + CHUNK_SERIAL, 40))) for k in range(0, 40, CHUNK_SERIAL)]
+
+
+@pytest.mark.parametrize("workers", [2, 4])
+def test_several_workers_get_the_largest_blocks_first(workers):
+    rng = np.random.default_rng(1)
+    sizes = [int(s) for s in rng.integers(8, 60, 200)] + [544, 404]
+    groups = chunk_order(sizes, workers)
+    flat = [i for g in groups for i in g]
+    assert sorted(flat) == list(range(len(sizes)))  # every block once
+    assert groups[0] == [200] and groups[1] == [201]  # the two large faces alone, first
+    assert all(len(g) <= CHUNK_MAX for g in groups)
+    assert [sizes[i] for i in flat] == sorted(sizes, reverse=True)  # longest first
+
+
+def _square(n):
+    t = np.linspace(0, 4, 4 * n, endpoint=False)
+    side, f = np.floor(t).astype(int), t % 1
+    pts = np.select(
+        [side[:, None] == k for k in range(4)],
+        [np.c_[f, 0 * f], np.c_[1 + 0 * f, f], np.c_[1 - f, 1 + 0 * f], np.c_[0 * f, 1 - f]],
+    )
+    return SimpleNamespace(points=pts, loops=(np.arange(len(pts)),), corner_types=None)
+
+
+@pytest.mark.parametrize("n, pool", [(5, False), (80, True)])
+def test_few_large_blocks_still_go_to_the_pool(monkeypatch, n, pool):
+    """Two small blocks are meshed here; two large ones (faces "auto" meshes whole again) in a
+    pool: 2.5 s each on nist_ctc01, serial before."""
+    seen = []
+
+    def spy(fn, chunks, workers, progress=None):
+        seen.append(workers)
+        return executors.run_serial(fn, chunks, workers, progress)
+
+    monkeypatch.setitem(executors.EXECUTORS, "spy", spy)
+    out = mesh_blocks([_square(n), _square(n)], ["mapped"], workers=2, executor="spy")
+    assert all(xy is not None for xy, _q, _i in out)
+    assert seen == [2 if pool else 1]
+    assert (2 * 4 * n > meshing.SERIAL_MAX_POINTS) == pool
