@@ -161,8 +161,11 @@ AUTO_ACCEPT = 0.3
 #: "auto" gives the agent blocks of at most this many boundary nodes: an advancing front costs
 #: a step per quad, each step linear in the front, while the fallback's cost grows slowly;
 #: larger blocks are the block-decomposition agent's job (not shipped yet), so they go to the
-#: fallback
-AUTO_AGENT_MAX_NODES = 160
+#: fallback. 160 before 2026-12-22: on the blocks of six corpus parts (bracket, ctc01, ctc03,
+#: ctc05, ftc10, featuretype) the agent failed 23 of its 35 blocks of 101-160 nodes (after
+#: three attempts each) and beat the fallback on 5; with 100 the main stage of
+#: trimesh_featuretype takes half the CPU time and gives the same mesh
+AUTO_AGENT_MAX_NODES = 100
 #: methods after which "auto" still runs the next ones and keeps the better mesh (by minimum
 #: scaled Jacobian reaching AUTO_ACCEPT, then min + mean): the agent's mean is often higher
 #: than the fallback's, its minimum sometimes lower, and the fallback is cheap

@@ -52,6 +52,8 @@ def test_options_are_checked():
 
 
 def test_the_shipped_agent_meshes_a_square_alone_and_auto_reports_it():
+    from dmsh_cad.planar import AUTO_AGENT_MAX_NODES
+
     m = dmsh_cad.mesh_polygon(square(6), method="agent")
     assert m.info["blocks"][0]["method"] == "agent"
     assert m.quality()["min"] > 0.5 and len(m.quads) >= 36
@@ -62,7 +64,9 @@ def test_the_shipped_agent_meshes_a_square_alone_and_auto_reports_it():
     a = dmsh_cad.mesh_polygon(star)  # not a submappable block: the agent's, against the fallback
     info = a.info["blocks"][0]
     alone = dmsh_cad.mesh_polygon(star, method="agent").quality()
-    if info["method"] == "fallback":  # kept only where it beats the agent's mesh
+    if info["method"] == "fallback" and len(star) > AUTO_AGENT_MAX_NODES:  # 160 nodes: not the agent's in auto
+        assert f"agent: {len(star)} boundary nodes, above {AUTO_AGENT_MAX_NODES} for auto" in info["tried"]
+    elif info["method"] == "fallback":  # kept only where it beats the agent's mesh
         assert any(t.startswith("agent: min") for t in info["tried"])
         assert a.quality()["mean"] >= alone["mean"] and a.quality()["min"] >= alone["min"]
     else:
