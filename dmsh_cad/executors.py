@@ -25,7 +25,7 @@ from typing import Any, Literal
 
 from .errors import OptionError
 
-__all__ = ["Executor", "EXECUTORS", "get_executor", "run_serial", "run_process"]
+__all__ = ["Executor", "EXECUTORS", "get_executor", "run_serial", "run_process", "Pending", "start"]
 
 Executor = Literal["serial", "process"]
 Run = Callable[[Callable[[Any], Any], Sequence[Any], int, Callable[[int], None] | None], list]
@@ -130,3 +130,49 @@ def get_executor(name: str) -> Run:
         return EXECUTORS[name]
     except KeyError:
         raise OptionError(f"unknown executor {name!r}: use {', '.join(EXECUTORS)}") from None
+
+
+class Pending:
+    """Chunks started now whose results are taken later, some or all (:func:`start`): with a
+    pool they run in its workers while this process goes on; serially each runs when it is
+    first taken, and a chunk never taken never runs. :meth:`close` stops what is still running
+    (the pool as :func:`run_process` stops it on an exception); use it in a ``finally``."""
+
+    def __init__(self, fn, chunks: Sequence[Any], pool: ProcessPoolExecutor | None = None) -> None:
+        self._fn, self._chunks, self._pool = fn, list(chunks), pool
+        self._futures = [pool.submit(fn, c) for c in self._chunks] if pool is not None else None
+        self._done: dict[int, Any] = {}
+
+    def take(self, k: int) -> Any:
+        """The result of chunk ``k`` (waiting for it); an exception in it propagates."""
+        if k not in self._done:
+            if self._futures is None:
+                self._done[k] = self._fn(self._chunks[k])
+            else:
+                try:
+                    self._done[k] = self._futures[k].result()
+                except BaseException:
+                    self.close()
+                    raise
+        return self._done[k]
+
+    def close(self) -> None:
+        """Stop the chunks not taken (none run after this) and the pool's workers."""
+        if self._pool is not None:
+            _stop_pool(self._pool)
+            self._pool = None
+
+
+def start(name: str, fn, chunks: Sequence[Any], workers: int = 1) -> Pending:
+    """Start ``fn`` on every chunk with the executor ``name`` and return at once: a
+    :class:`Pending` (a pool of ``workers`` for "process" with two or more chunks' worth of
+    workers, else serial and lazy). OptionError for an unknown executor."""
+    get_executor(name)
+    if name != "process" or workers <= 1 or not chunks:
+        return Pending(fn, chunks)
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks)), initializer=_init_worker, initargs=(os.getpid(),))
+    try:
+        return Pending(fn, chunks, pool)
+    except BaseException:
+        _stop_pool(pool)
+        raise

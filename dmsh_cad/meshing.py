@@ -14,10 +14,10 @@ import numpy as np
 
 from .blocks import Block
 from .errors import MeshingError
-from .executors import get_executor
+from .executors import get_executor, start
 from .planar import run_methods_many
 
-__all__ = ["PlanarResult", "mesh_blocks", "mesh_chunk", "chunk_order"]
+__all__ = ["PlanarResult", "mesh_blocks", "mesh_chunk", "chunk_order", "PendingBlocks"]
 
 #: per block ``(xy, quads, block_info)``, or ``(None, None, {"error": message})``
 PlanarResult = tuple
@@ -96,3 +96,37 @@ def chunk_order(sizes: Sequence[int], workers: int) -> list[list[int]]:
     if cur:
         groups.append(cur)
     return groups
+
+
+class PendingBlocks:
+    """Blocks whose meshes may be wanted later (the whole-face alternatives "auto" compares
+    with a cut face's blocks), started now, one block per chunk, largest first, in a pool
+    while this process lifts the rest; serially, a block is meshed only when it is asked for.
+    Call :meth:`close` when done (in a ``finally``): blocks never asked for are stopped."""
+
+    def __init__(self, blocks: Sequence[Block], order: Sequence[str], *, workers: int | None = None, executor: str = "process") -> None:
+        workers = os.cpu_count() or 1 if workers is None else max(1, int(workers))
+        self._index = {id(b): k for k, b in enumerate(blocks)}
+        rank = sorted(range(len(blocks)), key=lambda k: -len(blocks[k].points))
+        self._slot = {k: j for j, k in enumerate(rank)}
+        jobs = [[(blocks[k].points, list(blocks[k].loops), tuple(order), blocks[k].corner_types)] for k in rank]
+        self._order, self._workers, self._executor = tuple(order), workers, executor
+        self._pending = start(executor, mesh_chunk, jobs, workers)
+
+    def results(self, blocks: Sequence[Block]) -> list[PlanarResult]:
+        """The planar results of ``blocks``, meshing here any that were not started."""
+        out: list = [None] * len(blocks)
+        rest = []
+        for i, b in enumerate(blocks):
+            k = self._index.get(id(b))
+            if k is None:
+                rest.append(i)
+            else:
+                out[i] = self._pending.take(self._slot[k])[0]
+        if rest:
+            for i, r in zip(rest, mesh_blocks([blocks[i] for i in rest], self._order, workers=self._workers, executor=self._executor)):
+                out[i] = r
+        return out
+
+    def close(self) -> None:
+        self._pending.close()

@@ -41,7 +41,7 @@ from .layout import (
 from .lift import keep_better_whole, lift_blocks, lift_fan
 from .limits import MAX_QUADS, check_max_quads, check_quads
 from .mesh import QuadMesh
-from .meshing import mesh_blocks
+from .meshing import PendingBlocks, mesh_blocks
 from .parity import fix_parity
 from .planar import AUTO_ORDER, METHOD_NAMES, METHODS, Method
 from .sampling import EdgeSampling, sample_edges
@@ -284,13 +284,18 @@ def mesh_model(
     blocks = [b for p in plans for b in p.blocks]
     results = mesh_blocks(blocks, order, workers=workers, executor=executor, progress=progress)
     lap("planar")
-    remesh = lambda bs: mesh_blocks(bs, order, workers=workers, executor=executor)
-    if errors.skip:
-        blocks, lifted = _lift_skipping(model, blocks, results, order, xyz, plans, decompose, remesh, errors)
-    else:
-        lifted = lift_blocks(model, blocks, results, order, xyz)
-        if decompose == "auto":
-            blocks, lifted = keep_better_whole(model, plans, blocks, lifted, order, xyz, remesh)
+    # "auto" may want each cut face meshed whole (keep_better_whole): those meshes start in the
+    # pool now and run while this process lifts the blocks; the ones not wanted are stopped
+    spare = PendingBlocks([p.whole for p in plans if p.whole is not None] if decompose == "auto" else [], order, workers=workers, executor=executor)
+    try:
+        if errors.skip:
+            blocks, lifted = _lift_skipping(model, blocks, results, order, xyz, plans, decompose, spare.results, errors)
+        else:
+            lifted = lift_blocks(model, blocks, results, order, xyz)
+            if decompose == "auto":
+                blocks, lifted = keep_better_whole(model, plans, blocks, lifted, order, xyz, spare.results)
+    finally:
+        spare.close()
     fans = [(fan, errors.run(fan.face, lambda fan=fan: lift_fan(model, fan, xyz))) for p in plans for fan in p.fans]
     lap("lift")
     pieces = Pieces(next_id=len(xyz))

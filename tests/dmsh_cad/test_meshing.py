@@ -50,3 +50,48 @@ def test_few_large_blocks_still_go_to_the_pool(monkeypatch, n, pool):
     assert all(xy is not None for xy, _q, _i in out)
     assert seen == [2 if pool else 1]
     assert (2 * 4 * n > meshing.SERIAL_MAX_POINTS) == pool
+
+
+def _count(chunk):
+    _count.calls.append(chunk)
+    return chunk * 2
+
+
+def test_serial_pending_runs_only_what_is_taken():
+    _count.calls = []
+    p = executors.start("serial", _count, [1, 2, 3])
+    assert p.take(1) == 4 and p.take(1) == 4
+    p.close()
+    assert _count.calls == [2]  # chunks 0 and 2 never ran
+
+
+def _slow(x):
+    import time
+
+    time.sleep(x)
+    return x
+
+
+def test_process_pending_runs_beside_this_process_and_close_stops_the_rest():
+    import multiprocessing
+    import time
+
+    t = time.monotonic()
+    p = executors.start("process", _slow, [0.0, 30.0], workers=2)
+    assert p.take(0) == 0.0
+    p.close()  # the 30 s chunk is stopped, not waited for
+    assert time.monotonic() - t < 15
+    assert not [c for c in multiprocessing.active_children() if c.is_alive()]
+
+
+def test_pending_blocks_give_the_meshes_mesh_blocks_gives():
+    started, later = _square(6), _square(4)
+    ref = mesh_blocks([started, later], ["mapped"], workers=1)
+    spare = meshing.PendingBlocks([started], ["mapped"], workers=2)
+    try:
+        got = spare.results([later, started])  # one started in the pool, one meshed here
+    finally:
+        spare.close()
+    for (xa, qa, _), (xb, qb, _) in zip(got, ref[::-1]):
+        np.testing.assert_array_equal(xa, xb)
+        np.testing.assert_array_equal(qa, qb)
