@@ -6,7 +6,25 @@
 True
 """
 
-from .errors import DependencyMissing, DmshError, GeometryError, MeshingError, OptionError
+import sys as _sys
+
+_argv = getattr(_sys, "orig_argv", [])
+if "-m" in _argv and _argv[_argv.index("-m") + 1 : _argv.index("-m") + 2] == ["dmsh_cad"]:
+    # ``python -m dmsh_cad``: from its first line on, an interrupt before the command line
+    # takes over (it installs its own handler) ends the start at once, exit 130 and one line,
+    # not a traceback from the middle of an import; ``import dmsh_cad`` leaves SIGINT alone
+    import _signal
+
+    def _interrupted_at_start(signum, frame):
+        import os
+
+        _sys.stderr.write("dmsh_cad: interrupted\n")
+        _sys.stderr.flush()
+        os._exit(130)
+
+    _signal.signal(_signal.SIGINT, _interrupted_at_start)
+
+from .errors import DependencyMissing, DmshError, GeometryError, MeshingError, OptionError  # noqa: E402
 
 _LAZY = {
     "read": "io",

@@ -10,8 +10,7 @@ the standard library: it is installed before anything heavy loads.
 
 from __future__ import annotations
 
-import signal
-import threading
+import _signal  # the C module, loaded at the interpreter's start: ``signal`` builds enums (slow)
 
 _received = False
 
@@ -27,15 +26,16 @@ def install() -> object | None:
     when not in the main thread (signals are then the caller's business)."""
     global _received
     _received = False
-    if threading.current_thread() is not threading.main_thread():
+    try:
+        return _signal.signal(_signal.SIGINT, _handler)
+    except ValueError:  # not the main thread
         return None
-    return signal.signal(signal.SIGINT, _handler)
 
 
 def restore(previous: object | None) -> None:
     """Put back the handler ``install`` replaced (nothing when it replaced none)."""
     if previous is not None:
-        signal.signal(signal.SIGINT, previous)
+        _signal.signal(_signal.SIGINT, previous)
 
 
 def received() -> bool:

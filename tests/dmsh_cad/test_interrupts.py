@@ -292,3 +292,18 @@ def test_sigint_while_the_modules_load_gives_no_traceback(tmp_path, delay):
         if rc == 130:
             assert err.strip().splitlines() == ["dmsh_cad: interrupted"]
     assert os.listdir(out) == []
+
+
+def test_importing_the_library_leaves_sigint_alone():
+    """Only ``python -m dmsh_cad`` takes SIGINT over from its first line; a program that
+    imports the package keeps Python's own handler."""
+    code = "import signal, dmsh_cad; print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert r.stdout.strip() == "True", r.stderr
+
+
+def test_the_start_handler_exits_130_with_one_line(tmp_path):
+    """The handler ``python -m dmsh_cad`` installs first, called as a signal would call it."""
+    code = "import sys; sys.orig_argv = [sys.executable, '-m', 'dmsh_cad']; import dmsh_cad, signal; signal.getsignal(signal.SIGINT)(2, None)"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 130 and r.stderr.strip().splitlines() == ["dmsh_cad: interrupted"], r.stderr
