@@ -5,6 +5,9 @@ summary say how many nodes were left apart."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -112,11 +115,8 @@ def test_cli_says_what_was_left_apart_and_fragment_shares_it(tmp_path, capsys):
     assert cli.main(["mesh", str(step), "--size", "2", "--workers", "1", "--fragment", "-o", str(msh)]) == 0
     out = capsys.readouterr().out
     assert "coincident" not in out
-    import gmsh
-
-    gmsh.initialize(["-v", "0"]) if not gmsh.isInitialized() else None
-    try:
-        gmsh.open(str(msh))
-        assert len(gmsh.model.getEntities(2)) == 11
-    finally:
-        gmsh.finalize()
+    pytest.importorskip("gmsh")
+    # Gmsh in a process of its own: its wheel's OpenCASCADE beside ours (OCP) can crash one process
+    code = "import sys, gmsh; gmsh.initialize(['-v', '0']); gmsh.open(sys.argv[1]); print(len(gmsh.model.getEntities(2))); gmsh.finalize()"
+    r = subprocess.run([sys.executable, "-c", code, str(msh)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.split()[-1] == "11", (r.returncode, r.stdout[-500:], r.stderr[-1000:])

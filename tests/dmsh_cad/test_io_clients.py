@@ -46,32 +46,64 @@ def meshed(path: Path) -> dmsh_cad.QuadMesh:
     return _meshes[path]
 
 
+#: run in a process of its own: Gmsh's wheel carries its own OpenCASCADE, and two OCC builds in
+#: one process (ours through OCP) can crash it; Gmsh also catches a crash itself and exits
+#: quietly, which would end the whole test session without a word
+_GMSH_VIEW = r"""
+import json, sys
+import numpy as np
+import gmsh
+path, out = sys.argv[1], sys.argv[2]
+gmsh.initialize(["-noenv"], readConfigFiles=False)
+try:
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.logger.start()
+    gmsh.open(path)
+    log = gmsh.logger.get()
+    groups = {}
+    for dim, tag in gmsh.model.getPhysicalGroups():
+        ents = gmsh.model.getEntitiesForPhysicalGroup(dim, tag)
+        groups[gmsh.model.getPhysicalName(dim, tag)] = (dim, tag, [int(e) for e in ents])
+    quads, types_seen = {}, []
+    for _, tag in gmsh.model.getEntities(2):
+        types, elems, _ = gmsh.model.mesh.getElements(2, tag)
+        types_seen.append([int(t) for t in types])
+        quads[str(tag)] = sum(len(e) for e in elems)
+    node_tags, coords, _ = gmsh.model.mesh.getNodes()
+    per_dim = {str(d): len(gmsh.model.mesh.getNodes(d, -1)[0]) for d in range(3)}
+    entities = {str(d): len(gmsh.model.getEntities(d)) for d in range(3)}
+    np.savez(out + ".npz", node_tags=np.asarray(node_tags), coords=np.asarray(coords).reshape(-1, 3))
+    with open(out + ".json", "w") as f:
+        json.dump({"log": log, "groups": groups, "quads": quads, "types": types_seen, "entities": entities, "nodes_per_dim": per_dim}, f)
+finally:
+    gmsh.logger.stop()
+    gmsh.finalize()
+"""
+
+
 def gmsh_view(path: Path) -> dict:
-    """What Gmsh itself sees in a .msh: physical groups, quads per face entity, nodes, log."""
-    gmsh = pytest.importorskip("gmsh")
-    gmsh.initialize(["-noenv"], readConfigFiles=False)
-    try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.logger.start()
-        gmsh.open(str(path))
-        log = gmsh.logger.get()
-        groups = {}
-        for dim, tag in gmsh.model.getPhysicalGroups():
-            ents = gmsh.model.getEntitiesForPhysicalGroup(dim, tag)
-            groups[gmsh.model.getPhysicalName(dim, tag)] = (dim, tag, [int(e) for e in ents])
-        quads = {}
-        for _, tag in gmsh.model.getEntities(2):
-            types, elems, _ = gmsh.model.mesh.getElements(2, tag)
-            assert list(types) in ([3], []), types  # 3: 4-node quadrangle, nothing else
-            quads[tag] = sum(len(e) for e in elems)
-        node_tags, coords, _ = gmsh.model.mesh.getNodes()
-        per_dim = {d: len(gmsh.model.mesh.getNodes(d, -1)[0]) for d in range(3)}
-        return {"log": log, "groups": groups, "quads": quads, "node_tags": node_tags,
-                "coords": coords.reshape(-1, 3), "entities": {d: len(gmsh.model.getEntities(d)) for d in range(3)},
-                "nodes_per_dim": per_dim}
-    finally:
-        gmsh.logger.stop()
-        gmsh.finalize()
+    """What Gmsh itself sees in a .msh (physical groups, quads per face entity, nodes, log),
+    read by Gmsh in a process of its own (:data:`_GMSH_VIEW`)."""
+    import json
+    import sys
+
+    pytest.importorskip("gmsh")
+    out = str(path.with_suffix(".gmsh-view"))
+    r = subprocess.run([sys.executable, "-c", _GMSH_VIEW, str(path), out], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
+    with open(out + ".json") as f:
+        seen = json.load(f)
+    arrays = np.load(out + ".npz")
+    assert all(t in ([3], []) for t in seen["types"]), seen["types"]  # 3: 4-node quadrangle, nothing else
+    return {
+        "log": seen["log"],
+        "groups": {k: (v[0], v[1], v[2]) for k, v in seen["groups"].items()},
+        "quads": {int(k): v for k, v in seen["quads"].items()},
+        "node_tags": arrays["node_tags"],
+        "coords": arrays["coords"],
+        "entities": {int(k): v for k, v in seen["entities"].items()},
+        "nodes_per_dim": {int(k): v for k, v in seen["nodes_per_dim"].items()},
+    }
 
 
 def check_gmsh_opens(mesh: dmsh_cad.QuadMesh, path: Path) -> None:
