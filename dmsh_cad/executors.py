@@ -165,8 +165,8 @@ class Pending:
 
 def start(name: str, fn, chunks: Sequence[Any], workers: int = 1) -> Pending:
     """Start ``fn`` on every chunk with the executor ``name`` and return at once: a
-    :class:`Pending` (a pool of ``workers`` for "process" with two or more chunks' worth of
-    workers, else serial and lazy). OptionError for an unknown executor."""
+    :class:`Pending` (for "process" with two or more workers, a pool of at most one worker per
+    chunk; else serial and lazy). OptionError for an unknown executor."""
     get_executor(name)
     if name != "process" or workers <= 1 or not chunks:
         return Pending(fn, chunks)

@@ -60,10 +60,8 @@ def mesh_blocks(
         Per block, in order, ``(xy, quads, info)`` or ``(None, None, {"error": ...})``.
     """
     run = get_executor(executor)
-    workers = os.cpu_count() or 1 if workers is None else max(1, int(workers))
-    jobs = [(b.points, list(b.loops), tuple(order), b.corner_types) for b in blocks]
-    if len(jobs) <= SERIAL_MAX_BLOCKS and sum(len(b.points) for b in blocks) <= SERIAL_MAX_POINTS:
-        workers = 1
+    workers = _pool_size(blocks, workers)
+    jobs = [_job(b, order) for b in blocks]
     groups = chunk_order([len(b.points) for b in blocks], workers)
     ends = np.cumsum([len(g) for g in groups])
     tick = (lambda k: progress(int(ends[k - 1]), len(jobs))) if progress else None
@@ -72,6 +70,20 @@ def mesh_blocks(
         for i, r in zip(g, res):
             out[i] = r
     return out
+
+
+def _job(block: Block, order: Sequence[str]) -> tuple:
+    """The task of one block for :func:`mesh_chunk`."""
+    return (block.points, list(block.loops), tuple(order), block.corner_types)
+
+
+def _pool_size(blocks: Sequence[Block], workers: int | None) -> int:
+    """The workers to mesh ``blocks`` with (default: all cores): one, in this process, for at
+    most :data:`SERIAL_MAX_BLOCKS` blocks of at most :data:`SERIAL_MAX_POINTS` points in all."""
+    workers = os.cpu_count() or 1 if workers is None else max(1, int(workers))
+    if len(blocks) <= SERIAL_MAX_BLOCKS and sum(len(b.points) for b in blocks) <= SERIAL_MAX_POINTS:
+        return 1
+    return workers
 
 
 def chunk_order(sizes: Sequence[int], workers: int) -> list[list[int]]:
@@ -105,13 +117,12 @@ class PendingBlocks:
     Call :meth:`close` when done (in a ``finally``): blocks never asked for are stopped."""
 
     def __init__(self, blocks: Sequence[Block], order: Sequence[str], *, workers: int | None = None, executor: str = "process") -> None:
-        workers = os.cpu_count() or 1 if workers is None else max(1, int(workers))
         self._index = {id(b): k for k, b in enumerate(blocks)}
         rank = sorted(range(len(blocks)), key=lambda k: -len(blocks[k].points))
         self._slot = {k: j for j, k in enumerate(rank)}
-        jobs = [[(blocks[k].points, list(blocks[k].loops), tuple(order), blocks[k].corner_types)] for k in rank]
         self._order, self._workers, self._executor = tuple(order), workers, executor
-        self._pending = start(executor, mesh_chunk, jobs, workers)
+        # a few small faces: meshed here, and only those asked for, as mesh_blocks would
+        self._pending = start(executor, mesh_chunk, [[_job(blocks[k], order)] for k in rank], _pool_size(blocks, workers))
 
     def results(self, blocks: Sequence[Block]) -> list[PlanarResult]:
         """The planar results of ``blocks``, meshing here any that were not started."""

@@ -159,9 +159,14 @@ def _spike_pairs(model: ob.BRepModel, xyzs) -> list[tuple[float, int, int, int]]
     return sorted(out)
 
 
+def _first_index(edge, v: int, nodes: int) -> int:
+    """The index, among the edge's ``nodes`` nodes, of the one next to its vertex ``v``."""
+    return 1 if edge.vertices[0] == v else nodes - 2
+
+
 def _first(edge, v: int, xyz: np.ndarray) -> np.ndarray:
     """The edge's node next to its vertex ``v``."""
-    return xyz[1] if edge.vertices[0] == v else xyz[-2]
+    return xyz[_first_index(edge, v, len(xyz))]
 
 
 def _chord_angle(at: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
@@ -185,8 +190,8 @@ def open_spikes(model: ob.BRepModel, fracs: dict, params: dict, xyzs: dict) -> N
         options = []
         for e in (a, b):
             ed = model.edges[e]
-            k = 1 if ed.vertices[0] == v else len(fracs[e]) - 2
-            end = 0.0 if k == 1 else 1.0
+            k = _first_index(ed, v, len(fracs[e]))
+            end = 0.0 if ed.vertices[0] == v else 1.0
             if (e, k) in done:
                 options.append([(1.0, _first(ed, v, xyzs[e]), k, fracs[e][k])])
                 continue

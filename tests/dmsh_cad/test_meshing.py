@@ -1,5 +1,6 @@
 """The mesh stage's scheduling: which blocks share a chunk, and when a pool is worth starting."""
 
+import os
 from types import SimpleNamespace
 
 import numpy as np
@@ -72,16 +73,28 @@ def _slow(x):
     return x
 
 
+@pytest.mark.skipif(not os.path.exists("/proc/self/stat"), reason="needs Linux /proc")
 def test_process_pending_runs_beside_this_process_and_close_stops_the_rest():
-    import multiprocessing
     import time
 
     t = time.monotonic()
     p = executors.start("process", _slow, [0.0, 30.0], workers=2)
     assert p.take(0) == 0.0
+    pids = [w.pid for w in p._pool._processes.values()]
     p.close()  # the 30 s chunk is stopped, not waited for
     assert time.monotonic() - t < 15
-    assert not [c for c in multiprocessing.active_children() if c.is_alive()]
+    # gone, by the kernel's word: multiprocessing's own is_alive() can still say True for a
+    # worker the pool's manager thread reaped first (its waitpid then fails in ours)
+    assert len(pids) == 2 and not [q for q in pids if _running(q)]
+
+
+def _running(pid: int) -> bool:
+    """Whether ``pid`` is a process that has not exited (Linux /proc; a zombie has exited)."""
+    try:
+        text = open(f"/proc/{pid}/stat").read()
+    except OSError:
+        return False
+    return text[text.rindex(")") + 2] not in "ZX"
 
 
 def test_pending_blocks_give_the_meshes_mesh_blocks_gives():
