@@ -66,6 +66,14 @@ PARTIAL_CUTS = False
 HOLED_REMAINDER = True
 #: ... where the balanced blocks cover at least this share of the face's area
 PARTIAL_MIN_SHARE = 0.5
+#: a typed sub-block too tapered for a grid (its opposite sides' ideal counts do not match:
+#: no balance groups in the program) counts as balanced when the layout decides whether a face
+#: keeps its cuts; it is then meshed by the unstructured methods, on a smaller region than the
+#: whole face. Measured 2026-12-22 with it off (such faces meshed whole): box_sides' irregular
+#: share 0.095 -> 0.128 and minimum 0.321 -> 0.280 (its two large slotted faces go to the
+#: fallback's 1-to-3 rings whole), featuretype 0.071 -> 0.084; nist_ctc01 3.9 -> 0.4 s in
+#: the lift (its two cut faces are no longer meshed whole again to compare), mean 0.936 -> 0.941
+TAPERED_CUTS = True
 #: a cut has at least this many segments, so that no block of two or three curves is left with
 #: fewer than four nodes
 CUT_LOWER = 2
@@ -450,9 +458,12 @@ def _solve(model, plans, fine: EdgeSampling, size: float, decomposition: str, at
     pieces = {e: sol.counts[s:t].astype(np.int64) for e, (s, t) in piece_of.items()}
     C0 = len(ideal) - len(cuts)
     cut_list = [(f, ka, kb, int(sol.counts[C0 + i])) for i, (f, ka, kb, _) in enumerate(cuts)]
+    # a typed block left out of the balance (too tapered for a grid: no groups) counts as
+    # balanced unless TAPERED_CUTS is off (the solution calls every block without groups so)
+    grouped = set(problem.balance_block.tolist())
     balanced, k = {}, 0
     for f, subs in faces.items():
-        balanced[f] = [bool(x) and bool(sb.types) for x, sb in zip(sol.balanced[k : k + len(subs)], subs)]
+        balanced[f] = [bool(sol.balanced[k + i]) and bool(sb.types) and (TAPERED_CUTS or k + i in grouped) for i, sb in enumerate(subs)]
         k += len(subs)
     partial = {f for f, k in keep.items() if k}
     return Layout(br, pieces, cut_list, faces, walks, balanced, sol.seconds, set(least), partial)

@@ -441,39 +441,53 @@ def _surface(model: BRepModel, face: int):
 def uv_to_xyz(model: BRepModel, face: int, uv: np.ndarray) -> np.ndarray:
     """``(k, 3)`` surface points at ``(k, 2)`` UV parameters of a face."""
     s = _surface(model, face)
-    out = np.empty((len(uv), 3))
-    for i, (u, v) in enumerate(uv):
-        p = s.Value(float(u), float(v))
-        out[i] = (p.X(), p.Y(), p.Z())
-    return out
+    out = []
+    for u, v in np.asarray(uv, dtype=float).tolist():
+        p = s.Value(u, v)
+        out.append((p.X(), p.Y(), p.Z()))
+    return np.array(out, dtype=float).reshape(-1, 3)
 
 
 def _d1(model: BRepModel, face: int, uv: np.ndarray):
     from OCP.gp import gp_Pnt, gp_Vec
 
     s = _surface(model, face)
-    su = np.empty((len(uv), 3))
-    sv = np.empty((len(uv), 3))
+    out = []
     p, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
-    for i, (u, v) in enumerate(uv):
-        s.D1(float(u), float(v), p, du, dv)
-        su[i] = (du.X(), du.Y(), du.Z())
-        sv[i] = (dv.X(), dv.Y(), dv.Z())
-    return su, sv
+    for u, v in np.asarray(uv, dtype=float).tolist():
+        s.D1(u, v, p, du, dv)
+        out.append((du.X(), du.Y(), du.Z(), dv.X(), dv.Y(), dv.Z()))
+    d = np.array(out, dtype=float).reshape(-1, 6)
+    return d[:, :3], d[:, 3:]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of ``(k, 3)`` rows by components: the same arithmetic (bit for bit), without
+    its generic set-up, which costs more than the product on the few rows of a 3D repair step."""
+    c = np.empty_like(a)
+    np.subtract(a[:, 1] * b[:, 2], a[:, 2] * b[:, 1], out=c[:, 0])
+    np.subtract(a[:, 2] * b[:, 0], a[:, 0] * b[:, 2], out=c[:, 1])
+    np.subtract(a[:, 0] * b[:, 1], a[:, 1] * b[:, 0], out=c[:, 2])
+    return c
+
+
+def _norm(a: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(a, axis=1)`` of ``(k, 3)`` rows, the same arithmetic."""
+    return np.sqrt(a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1] + a[:, 2] * a[:, 2])
 
 
 def surface_normals(model: BRepModel, face: int, uv: np.ndarray) -> np.ndarray:
     """``(k, 3)`` unit outward normals (the face's orientation applied) at UV points."""
     su, sv = _d1(model, face, uv)
-    n = np.cross(su, sv)
-    ln = np.linalg.norm(n, axis=1)
+    n = _cross(su, sv)
+    ln = _norm(n)
     bad = ln < 1e-14
     if np.any(bad):  # at a pole: nudge toward the face's UV centre
         b = model.faces[face].uv_bounds
         c = np.array([(b[0] + b[1]) / 2, (b[2] + b[3]) / 2])
         su2, sv2 = _d1(model, face, uv[bad] + 1e-6 * (c - uv[bad]))
-        n[bad] = np.cross(su2, sv2)
-        ln = np.linalg.norm(n, axis=1)
+        n[bad] = _cross(su2, sv2)
+        ln = _norm(n)
     n /= np.maximum(ln, 1e-300)[:, None]
     return -n if model.faces[face].reversed else n
 

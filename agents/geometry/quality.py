@@ -71,8 +71,16 @@ def scaled_jacobian_3d(points: np.ndarray, quads: np.ndarray, normals: np.ndarra
     nrm = np.asarray(normals, dtype=float)
     if nrm.ndim == 2:
         nrm = nrm[quads]
-    crs = np.einsum("mkd,mkd->mk", np.cross(e1, e2), nrm)
-    den = np.linalg.norm(e1, axis=-1) * np.linalg.norm(e2, axis=-1)
+    # np.cross and np.linalg.norm by components: the same arithmetic (bit for bit, tested), a
+    # third of the time on the small arrays of the 3D repair, which calls this most
+    ax, ay, az = e1[..., 0], e1[..., 1], e1[..., 2]
+    bx, by, bz = e2[..., 0], e2[..., 1], e2[..., 2]
+    c = np.empty_like(e1)
+    np.subtract(ay * bz, az * by, out=c[..., 0])
+    np.subtract(az * bx, ax * bz, out=c[..., 1])
+    np.subtract(ax * by, ay * bx, out=c[..., 2])
+    crs = np.einsum("mkd,mkd->mk", c, nrm)
+    den = np.sqrt(ax * ax + ay * ay + az * az) * np.sqrt(bx * bx + by * by + bz * bz)
     with np.errstate(invalid="ignore", divide="ignore"):
         sj = np.where(den > 0, crs / np.where(den > 0, den, 1.0), -1.0)
     return sj.min(axis=1)

@@ -131,6 +131,25 @@ def test_scaled_jacobian_3d_matches_2d_when_flat_and_rotates():
     assert scaled_jacobian_3d(p3 @ R.T, q, n @ R.T)[0] == pytest.approx(scaled_jacobian(t, q)[0])
 
 
+def test_scaled_jacobian_3d_is_the_cross_product_formula_bit_for_bit():
+    # the function spells np.cross and np.linalg.norm out by components for speed; the 3D
+    # repair's choices depend on its last bits, so it must stay the same arithmetic
+    rng = np.random.default_rng(3)
+    for t in range(200):
+        n, m = int(rng.integers(4, 40)), int(rng.integers(1, 30))
+        P = rng.normal(size=(n, 3)) * 10 ** rng.uniform(-3, 3)
+        Q = rng.integers(0, n, size=(m, 4))
+        N = rng.normal(size=(n, 3))
+        N /= np.linalg.norm(N, axis=1)[:, None]
+        cn = N[Q] if t % 2 else N
+        p = P[Q]
+        e1, e2 = np.roll(p, -1, axis=1) - p, np.roll(p, 1, axis=1) - p
+        crs = np.einsum("mkd,mkd->mk", np.cross(e1, e2), N[Q])
+        den = np.linalg.norm(e1, axis=-1) * np.linalg.norm(e2, axis=-1)
+        ref = np.where(den > 0, crs / np.where(den > 0, den, 1.0), -1.0).min(axis=1)
+        assert np.array_equal(scaled_jacobian_3d(P, Q, cn), ref)
+
+
 def test_laplacian_and_angle_smoothing_repair_a_perturbed_grid():
     pts, quads, fixed = grid(8)
     rng = np.random.default_rng(0)

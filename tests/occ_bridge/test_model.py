@@ -81,3 +81,14 @@ def test_bad_inputs(tmp_path):
         ob.load_step(junk)
     with pytest.raises(ob.OccError):
         ob.load_shape(42)
+
+
+def test_cross_and_norm_helpers_are_numpys_bit_for_bit():
+    from occ_bridge._occ import _cross, _norm
+
+    rng = np.random.default_rng(5)
+    for k in (0, 1, 7, 64):
+        a = rng.normal(size=(k, 3)) * 10 ** rng.uniform(-6, 6, size=(k, 1))
+        b = rng.normal(size=(k, 3))
+        assert np.array_equal(_cross(a, b), np.cross(a, b).reshape(-1, 3))
+        assert np.array_equal(_norm(a), np.linalg.norm(a, axis=1))
