@@ -111,7 +111,7 @@ def main(argv=None) -> int:
     import torch
 
     from agents.evaluate import evaluate_mesher, summarize
-    from agents.mesher.policy import WEIGHTS
+    from agents.mesher.policy import WEIGHTS, export_numpy
     from agents.mesher.psac import PSAC
 
     run = Path(a.run_dir)
@@ -134,6 +134,7 @@ def main(argv=None) -> int:
     tmp = WEIGHTS.with_suffix(".tmp")
     torch.save(sd, tmp)
     os.replace(tmp, WEIGHTS)
+    export_numpy(WEIGHTS)  # the workers' copy, read without torch
 
     cfg = PSAC.config_from(sd)
     agent = PSAC(cfg)
@@ -154,6 +155,8 @@ def main(argv=None) -> int:
     card = {
         "name": "dmsh-cad meshing agent (P-SAC)",
         "weights": "agents/weights/mesher.pt",
+        "numpy_copy": "agents/weights/mesher.npz: the same actor arrays for numpy alone, with the SHA-256 of "
+                      "mesher.pt (python -m agents.mesher.policy; python -m agents.ship mesher writes it)",
         "trained_by": cmd,
         "resume_with": cmd + " --resume",
         "steps": int(state["step"]),

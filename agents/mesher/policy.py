@@ -1,6 +1,11 @@
 """Fast inference for the trained meshing agent, and a batched episode runner.
 
-The shipped file ``agents/weights/mesher.pt`` holds the P-SAC config and the actor's weights.
+The shipped file ``agents/weights/mesher.pt`` holds the P-SAC config and the actor's weights;
+``mesher.npz`` beside it holds the same actor arrays for numpy alone (with the SHA-256 of the
+``.pt`` it was exported from), so that a meshing worker does not import torch (about 2 s per
+process) to read ten arrays. :func:`default_policy` reads the ``.npz`` where its hash matches the
+``.pt``, else the ``.pt``; ``python -m agents.mesher.policy`` (and ``python -m agents.ship
+mesher``) writes it.
 :class:`MesherPolicy` copies them into numpy and evaluates the deterministic action (argmax over
 the masked type logits, tanh of the mean parameters) with a few matrix products -- about ten
 microseconds per call, no autograd, and one call serves a whole batch of observations.
@@ -10,14 +15,19 @@ still running.
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["WEIGHTS", "MesherPolicy", "run_batch", "default_policy", "model_card", "mesh_loops"]
+__all__ = ["WEIGHTS", "NUMPY_WEIGHTS", "MesherPolicy", "run_batch", "default_policy", "model_card", "mesh_loops", "export_numpy"]
 
 WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "mesher.pt"
+#: the same actor for numpy alone (:func:`export_numpy`)
+NUMPY_WEIGHTS = WEIGHTS.with_suffix(".npz")
 
 
 class MesherPolicy:
@@ -42,10 +52,23 @@ class MesherPolicy:
 
     @classmethod
     def load(cls, path: str | Path = WEIGHTS) -> MesherPolicy:
+        """From a ``.pt`` actor file (torch), or a ``.npz`` of :func:`export_numpy` (numpy)."""
+        path = Path(path)
+        if path.suffix == ".npz":
+            with np.load(path, allow_pickle=False) as z:
+                config = json.loads(str(z["config"]))
+                state = {k[len("actor/"):]: z[k] for k in z.files if k.startswith("actor/")}
+            return cls.from_arrays(config, state)
         import torch
 
-        sd = torch.load(Path(path), map_location="cpu", weights_only=True)
+        sd = torch.load(path, map_location="cpu", weights_only=True)
         return cls.from_actor_state(sd["config"], sd["actor"])
+
+    @classmethod
+    def from_arrays(cls, config: dict, state: dict) -> MesherPolicy:
+        """:meth:`from_actor_state` for numpy arrays (the same float32 values, so the same
+        float64 weights)."""
+        return cls.from_actor_state(config, {k: _Array(v) for k, v in state.items()})
 
     def act(self, obs: np.ndarray, mask: np.ndarray, rng=None):
         """``(types (B,), params (B, 2))`` for ``obs (B, 19)`` and ``mask (B, K)``:
@@ -83,11 +106,60 @@ class MesherPolicy:
 _DEFAULT: MesherPolicy | None = None
 
 
+class _Array:
+    """A numpy array where :meth:`MesherPolicy.from_actor_state` expects a tensor."""
+
+    def __init__(self, a: np.ndarray) -> None:
+        self._a = np.asarray(a)
+
+    def detach(self) -> _Array:
+        return self
+
+    def cpu(self) -> _Array:
+        return self
+
+    def numpy(self) -> np.ndarray:
+        return self._a
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def export_numpy(pt: str | Path = WEIGHTS, out: str | Path | None = None) -> Path:
+    """Write the actor of ``pt`` (a ``.pt`` actor file) as a ``.npz`` for numpy alone: its
+    arrays as stored (float32), its config as JSON and the ``.pt``'s SHA-256; atomically.
+    Returns the path written (default: ``pt`` with the suffix ``.npz``)."""
+    import torch
+
+    pt = Path(pt)
+    out = Path(out) if out is not None else pt.with_suffix(".npz")
+    sd = torch.load(pt, map_location="cpu", weights_only=True)
+    arrays = {f"actor/{k}": v.detach().cpu().numpy() for k, v in sd["actor"].items()}
+    tmp = out.with_name(out.name + ".tmp.npz")
+    np.savez(tmp, config=np.array(json.dumps(sd["config"])), source_sha256=np.array(_sha256(pt)), **arrays)
+    os.replace(tmp, out)
+    return out
+
+
+def _numpy_copy_matches(pt: Path, npz: Path) -> bool:
+    """Whether ``npz`` was exported from this very ``pt`` (its recorded SHA-256)."""
+    if not npz.exists():
+        return False
+    try:
+        with np.load(npz, allow_pickle=False) as z:
+            return str(z["source_sha256"]) == _sha256(pt)
+    except (OSError, KeyError, ValueError):
+        return False
+
+
 def default_policy() -> MesherPolicy | None:
-    """The shipped policy (loaded once per process), or None when no weights are shipped."""
+    """The shipped policy (loaded once per process), or None when no weights are shipped: from
+    :data:`NUMPY_WEIGHTS` where it was exported from the shipped :data:`WEIGHTS` (no torch),
+    else from :data:`WEIGHTS`."""
     global _DEFAULT
     if _DEFAULT is None and WEIGHTS.exists():
-        _DEFAULT = MesherPolicy.load(WEIGHTS)
+        _DEFAULT = MesherPolicy.load(NUMPY_WEIGHTS if _numpy_copy_matches(WEIGHTS, NUMPY_WEIGHTS) else WEIGHTS)
     return _DEFAULT
 
 
@@ -165,3 +237,7 @@ def mesh_loops(loops_xy, policy: MesherPolicy, *, retries: int = 2, seed: int = 
         if not todo:
             break
     return results
+
+
+if __name__ == "__main__":  # python -m agents.mesher.policy [PT [OUT]]: write the numpy copy
+    print(export_numpy(*sys.argv[1:3]))
