@@ -26,6 +26,10 @@ __all__ = ["Lifted", "lift_block", "lift_blocks", "lift_fan", "REPAIR_BELOW"]
 #: after mapping a block onto its surface, nodes of quads whose 3D scaled Jacobian is below this
 #: are moved (in the block's frame, scored in 3D)
 REPAIR_BELOW = 0.5
+#: a polished block (:func:`dmsh_cad.planar.polish`) of a UV frame whose 3D minimum is below
+#: this is lifted unpolished as well, and the higher minimum kept (:func:`lift_blocks`; the
+#: blocks of other frames always are)
+POLISH_CHECK_BELOW = 0.6
 
 Lift = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
@@ -228,20 +232,32 @@ def lift_blocks(model: ob.BRepModel, blocks, results, order, edge_xyz: np.ndarra
     the last one, the methods before it: a mesh that won in 2D may lose in 3D), and the best
     3D minimum is kept. MeshingError where a block has no planar mesh at all.
     """
-    from .meshing import mesh_chunk
+    from .meshing import block_job, mesh_chunk
     from .planar import AUTO_ACCEPT
 
     out = []
     for block, (xy, quads, info) in zip(blocks, results):
         if xy is None:
             raise MeshingError(f"face {block.face} could not be meshed: {info['error']}")
+        info = dict(info)
+        raw = info.pop("unpolished", None)
         lifted = lift_block(model, block, xy, quads, edge_xyz)
         q3 = lifted.min_quality()
+        if raw is not None and (q3 < POLISH_CHECK_BELOW or block.frame != "uv"):
+            # the polish judged the mesh in its frame: on the surface the points before it may
+            # have the higher minimum (the 3D repair lifts quads below REPAIR_BELOW, and a polish
+            # that takes a quad just above it also takes it out of the repair's reach; the polar
+            # and band frames keep angles, not lengths: a polar face of nist_ctc01 went 0.731 ->
+            # 0.637 on the surface)
+            alt = lift_block(model, block, raw[0], quads, edge_xyz)
+            if alt.min_quality() > q3:
+                info.update(polish=f"undone: 3D minimum {q3:.3f} after it", min_quality=raw[1], mean_quality=raw[2])
+                lifted, q3 = alt, alt.min_quality()
         rest = list(order[order.index(info["method"]) + 1 :]) if info["method"] in order else []
         if not rest and info["method"] in order:
             rest = [m for m in order if m != info["method"]]
         if q3 < AUTO_ACCEPT and rest:
-            ((xy2, quads2, info2),) = mesh_chunk([(block.points, list(block.loops), rest, block.corner_types)])
+            ((xy2, quads2, info2),) = mesh_chunk([block_job(block, rest)])
             if xy2 is not None:
                 alt = lift_block(model, block, xy2, quads2, edge_xyz)
                 q3b = alt.min_quality()

@@ -37,7 +37,7 @@ def mesh_chunk(jobs: Sequence[tuple]) -> list[PlanarResult]:
     """Worker: mesh a chunk of planar regions ``(points, loops, order, corner_types)`` (all of
     one order), the agent's in one batch. Runs in a subprocess; numpy only."""
     order = jobs[0][2] if jobs else ()
-    outs = run_methods_many([(job[0], job[1]) for job in jobs], order, [job[3] for job in jobs])
+    outs = run_methods_many([(job[0], job[1]) for job in jobs], order, [job[3] for job in jobs], keep_unpolished=True)
     return [(None, None, {"error": str(r)}) if isinstance(r, MeshingError) else r for r in outs]
 
 
@@ -61,7 +61,7 @@ def mesh_blocks(
     """
     run = get_executor(executor)
     workers = _pool_size(blocks, workers)
-    jobs = [_job(b, order) for b in blocks]
+    jobs = [block_job(b, order) for b in blocks]
     groups = chunk_order([len(b.points) for b in blocks], workers)
     ends = np.cumsum([len(g) for g in groups])
     tick = (lambda k: progress(int(ends[k - 1]), len(jobs))) if progress else None
@@ -72,7 +72,7 @@ def mesh_blocks(
     return out
 
 
-def _job(block: Block, order: Sequence[str]) -> tuple:
+def block_job(block: Block, order: Sequence[str]) -> tuple:
     """The task of one block for :func:`mesh_chunk`."""
     return (block.points, list(block.loops), tuple(order), block.corner_types)
 
@@ -122,7 +122,7 @@ class PendingBlocks:
         self._slot = {k: j for j, k in enumerate(rank)}
         self._order, self._workers, self._executor = tuple(order), workers, executor
         # a few small faces: meshed here, and only those asked for, as mesh_blocks would
-        self._pending = start(executor, mesh_chunk, [[_job(blocks[k], order)] for k in rank], _pool_size(blocks, workers))
+        self._pending = start(executor, mesh_chunk, [[block_job(blocks[k], order)] for k in rank], _pool_size(blocks, workers))
 
     def results(self, blocks: Sequence[Block]) -> list[PlanarResult]:
         """The planar results of ``blocks``, meshing here any that were not started."""

@@ -170,6 +170,19 @@ AUTO_AGENT_MAX_NODES = 100
 #: scaled Jacobian reaching AUTO_ACCEPT, then min + mean): the agent's mean is often higher
 #: than the fallback's, its minimum sometimes lower, and the fallback is cheap
 AUTO_COMPARE = ("agent",)
+#: the best meshes of these methods get a last node optimisation over every free node (not only
+#: the worst ones, as their own smoothing does): the compass search of
+#: :func:`agents.geometry.smoothing.optimize_nodes` for each node's quads (their minimum plus a
+#: fifth of their mean), kept where the block's minimum does not fall (in its frame here, on the
+#: surface in :func:`dmsh_cad.lift.lift_blocks`). Measured 2026-12-22 at the default size
+#: (``benchmarks/surface.py``, scaled Jacobian on the surface), none -> two sweeps:
+#: trimesh_featuretype mean 0.941 -> 0.946, minimum 0.305 -> 0.315, the polish 7% of the CPU
+#: time; nist_ctc01 mean 0.936 -> 0.942 (9%); the bracket sample's minimum 0.609 -> 0.648
+#: (one sweep: featuretype 0.943, half the time)
+POLISH_METHODS = ("fallback", "agent", "expert", "submap", "mapped")
+#: sweeps of that optimisation (0: none)
+POLISH_SWEEPS = 2
+
 
 
 def run_methods(points, loops, order: Sequence[str]):
@@ -185,6 +198,7 @@ def run_methods_many(
     regions: Sequence[tuple[np.ndarray, Sequence[np.ndarray]]],
     order: Sequence[str],
     types: Sequence[np.ndarray | None] | None = None,
+    keep_unpolished: bool = False,
 ) -> list:
     """Mesh many blocks, method by method of ``order``; the agent plays all its blocks in one
     batch.
@@ -193,7 +207,10 @@ def run_methods_many(
     minimum scaled Jacobian is below :data:`AUTO_ACCEPT`, or that comes from a method of
     :data:`AUTO_COMPARE`, is kept aside while the next method runs, and the best wins (a minimum
     reaching AUTO_ACCEPT first, then the larger min + mean); "auto" gives the agent blocks of at
-    most :data:`AUTO_AGENT_MAX_NODES` boundary nodes. Returns per block
+    most :data:`AUTO_AGENT_MAX_NODES` boundary nodes. The best meshes of the methods of
+    :data:`POLISH_METHODS` are then polished (:func:`polish`); with ``keep_unpolished`` the block info
+    of each mesh the polish moved holds its points and quality before (``"unpolished"``:
+    ``(xy, min, mean)``), for the lift to judge the two on the surface. Returns per block
     ``(xy, quads, block_info)`` or a MeshingError."""
     from agents.geometry.quality import scaled_jacobian
 
@@ -251,7 +268,51 @@ def run_methods_many(
                 errors[i].append(f"{name}: minimum quality {q:.3f} below {AUTO_ACCEPT}")
             else:
                 errors[i].append(f"{name}: min {q:.3f}, mean {qm:.3f}, compared with the next method")
+    which = [i for i, b in enumerate(best) if b is not None and b[2]["method"] in POLISH_METHODS]
+    for i, b in zip(which, polish([best[i] for i in which], [len(regions[i][0]) for i in which])):
+        if keep_unpolished and b[0] is not best[i][0]:
+            was = best[i][2]
+            b = (b[0], b[1], dict(b[2], unpolished=(best[i][0], was["min_quality"], was["mean_quality"])))
+        best[i] = b
     return [b if b is not None else MeshingError("; ".join(e)) for b, e in zip(best, errors)]
+
+
+def polish(meshes: Sequence[tuple], n_fixed: Sequence[int], sweeps: int | None = None) -> list[tuple]:
+    """Each ``(xy, quads, block)`` after :data:`POLISH_SWEEPS` sweeps of the node optimisation
+    over every free node (each mesh's first ``n_fixed`` nodes stay), or as given where that
+    would lower its minimum scaled Jacobian; ``block``'s quality entries follow, and
+    ``block["polish_seconds"]`` is its share (by quads) of the time.
+
+    The meshes are optimised in one call, side by side (their nodes apart, so one vectorised
+    search serves all: small blocks one by one cost ten times as much), and each comes out as
+    it would alone, bit for bit (:func:`agents.geometry.smoothing.column_sum`): the result does
+    not depend on which blocks a worker was given.
+    """
+    from agents.geometry.quality import scaled_jacobian
+    from agents.geometry.smoothing import optimize_nodes
+
+    sweeps = POLISH_SWEEPS if sweeps is None else sweeps
+    if sweeps <= 0 or not meshes:
+        return list(meshes)
+    t = time.perf_counter()
+    starts = np.cumsum([0] + [len(xy) for xy, _, _ in meshes])
+    fixed = np.zeros(starts[-1], dtype=bool)
+    for s, nf in zip(starts, n_fixed):
+        fixed[s : s + nf] = True
+    xy_all = np.concatenate([xy for xy, _, _ in meshes]).astype(float)
+    quads_all = np.concatenate([q + s for (_, q, _), s in zip(meshes, starts)]).astype(np.int64)
+    moved = optimize_nodes(xy_all, quads_all, fixed, sweeps=sweeps, below=np.inf)
+    share = (time.perf_counter() - t) / max(len(quads_all), 1)
+    out = []
+    for (xy, quads, block), s in zip(meshes, starts):
+        new = moved[s : s + len(xy)]
+        block = dict(block, polish_seconds=share * len(quads))
+        sj = scaled_jacobian(new, quads) if len(quads) else None
+        if sj is None or float(sj.min()) < block["min_quality"]:
+            out.append((xy, quads, block))
+        else:
+            out.append((new, quads, dict(block, min_quality=float(sj.min()), mean_quality=float(sj.mean()))))
+    return out
 
 
 def _rank(block: dict) -> tuple:

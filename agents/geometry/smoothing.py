@@ -200,8 +200,20 @@ class _Rings:
         cd = self.cd[:, None]
         # the four corners' minimum and sum (in this order: numpy sums four values left to right)
         mn = np.minimum(np.minimum(np.minimum(ci, ca), cb), cd).min(axis=2)
-        tot = ((ci + ca + cb + cd) * self.valid[:, None]).sum(axis=2)
+        tot = column_sum((ci + ca + cb + cd) * self.valid[:, None], axis=2)
         return mn + 0.2 * tot / self.n[:, None]
+
+
+def column_sum(a: np.ndarray, axis: int) -> np.ndarray:
+    """``a.sum(axis)`` added strictly left to right, so that zeros padded at the end change
+    nothing, bit for bit (numpy's pairwise sum regroups from eight terms on): a node's result
+    does not depend on the widest ring of the group it is searched in, nor on which other
+    blocks are optimised in the same call."""
+    a = np.moveaxis(a, axis, 0)
+    tot = a[0].copy()
+    for col in a[1:]:
+        tot += col
+    return tot
 
 
 def _independent_groups(visit: np.ndarray, quads: np.ndarray, ptr: np.ndarray, idx: np.ndarray) -> list[np.ndarray]:
@@ -230,8 +242,8 @@ def _optimize_group(pts: np.ndarray, rings: _Rings, group: np.ndarray) -> bool:
     starts = np.stack(
         [
             X0,
-            0.5 * ((rings.A + rings.B) * m).sum(1) / w,  # the neighbours' mean
-            ((rings.A + rings.B - rings.D) * m).sum(1) / w,  # the parallelogram completions' mean
+            0.5 * column_sum((rings.A + rings.B) * m, 1) / w,  # the neighbours' mean
+            column_sum((rings.A + rings.B - rings.D) * m, 1) / w,  # the parallelogram completions' mean
         ],
         axis=1,
     )
@@ -239,7 +251,7 @@ def _optimize_group(pts: np.ndarray, rings: _Rings, group: np.ndarray) -> bool:
     j = np.argmax(vals, axis=1)
     r = np.arange(len(group))
     best, best_p = vals[r, j], starts[r, j]
-    scale = (np.linalg.norm(rings.A - X0[:, None], axis=2) * rings.valid).sum(1) / w[:, 0]
+    scale = column_sum(np.linalg.norm(rings.A - X0[:, None], axis=2) * rings.valid, 1) / w[:, 0]
     h = scale / 3.0
     for _step in range(40):
         active = h > 5e-3 * scale

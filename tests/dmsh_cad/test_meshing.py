@@ -33,7 +33,7 @@ def _square(n):
         [side[:, None] == k for k in range(4)],
         [np.c_[f, 0 * f], np.c_[1 + 0 * f, f], np.c_[1 - f, 1 + 0 * f], np.c_[0 * f, 1 - f]],
     )
-    return SimpleNamespace(points=pts, loops=(np.arange(len(pts)),), corner_types=None)
+    return SimpleNamespace(points=pts, loops=(np.arange(len(pts)),), corner_types=None, frame="uv")
 
 
 @pytest.mark.parametrize("n, pool", [(5, False), (80, True)])

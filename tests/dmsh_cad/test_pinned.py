@@ -16,6 +16,16 @@ four meshes the same quads and quality with other last bits in their points, and
 in a fresh clone: a pin is now the quads exactly (their SHA-256) and the points within a tolerance
 of a fixed weighted sum (:func:`points_print`), which last-bit noise cannot move and any node that
 moves by more than about 1e-9 of the part's size does.
+On 2026-12-22 (b) the polish of the unstructured blocks (:func:`dmsh_cad.planar.polish`) moved
+every node that is free to move: quads the same, points moved; ``decompose="none"``, minimum and
+mean before -> after: bracket 0.571 -> 0.590, 0.934 -> 0.941; cylinder (mapped) 0.861 -> 0.866,
+0.991 -> 0.992; base_interface 0.698 -> 0.703, 0.960 -> 0.963; the bearing shaft 0.511 and 0.965
+both (its worst face's polish undone by the lift). The same day showed a pin that holds on one
+CPU and not on another: on an AMD EPYC without AVX-512 (numpy's X86_V3 kernels) base_interface's
+fallback mesh has 16908 quads of another topology (same count, minimum and mean to three digits)
+than on the machine with AVX-512 where its pin was made; the other three are the same on both.
+Its pin holds exactly where the CPU matches (:data:`PIN_CPU`); elsewhere its quad count and
+quality are checked to a tolerance.
 A change that alters meshes on purpose moves the pin, with a before/after table in its commit.
 ``decompose="none"`` is the pipeline without the decompose and intervals stages (the T-join
 parity, no cuts, no submapping): it still reproduces these meshes exactly.
@@ -35,11 +45,23 @@ import dmsh_cad  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 
 PINNED = {
-    "samples/step/bracket.step": (3113, "6f4b74e56d4f752f", (56.726279, -545.320992, 139.343679)),
-    "samples/step/trimesh_base_interface.step": (16908, "39419e7f69885fc9", (-494.502659, 20974.065288, 45.823822)),
-    "samples/step/cylinder.step": (994, "4d3ae5ac5b3ab108", (-34.154447, 6.251828, 5.743363)),
-    "tests/data/mechanism_assembly_support_bearing_shaft.stp": (1604, "5b8f3dc5d6820a6e", (256.350632, -730.916311, 163.107347)),
+    "samples/step/bracket.step": (3113, "6f4b74e56d4f752f", (59.068681, -544.214082, 144.947476)),
+    "samples/step/trimesh_base_interface.step": (16908, "4e41b55e5af62786", (-563.930802, 20986.924067, 45.975086)),
+    "samples/step/cylinder.step": (994, "4d3ae5ac5b3ab108", (-32.865870, 6.154429, 5.743363)),
+    "tests/data/mechanism_assembly_support_bearing_shaft.stp": (1604, "5b8f3dc5d6820a6e", (263.196750, -725.084342, 164.818823)),
 }
+#: the pins whose topology depends on the CPU's vector kernels: where the CPU made them (AVX-512
+#: or not, :func:`has_avx512`) and, elsewhere, their minimum and mean scaled Jacobian (checked
+#: to 0.005) and quad count (to 1%)
+PIN_CPU = {"samples/step/trimesh_base_interface.step": (False, 0.703, 0.963)}
+
+
+def has_avx512() -> bool:
+    """Whether this CPU has AVX-512 (numpy then takes other kernels for some functions)."""
+    try:
+        return "avx512f" in Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return False
 
 
 def quads_hash(mesh) -> str:
@@ -73,6 +95,12 @@ def test_the_print_sees_one_node_move():
 def test_mesh_is_pinned(path):
     quads, digest, pr = PINNED[path]
     mesh = dmsh_cad.mesh_step(ROOT / path, workers=1, decompose="none")
+    if path in PIN_CPU and PIN_CPU[path][0] != has_avx512():
+        _, lo, mean = PIN_CPU[path]
+        q = mesh.quality()
+        assert abs(len(mesh.quads) - quads) <= 0.01 * quads
+        assert q["min"] == pytest.approx(lo, abs=0.005) and q["mean"] == pytest.approx(mean, abs=0.005)
+        return
     assert len(mesh.quads) == quads
     assert quads_hash(mesh) == digest
     np.testing.assert_allclose(points_print(mesh.points), pr, rtol=0, atol=PRINT_TOL)
