@@ -172,7 +172,8 @@ def assemble(
     }
     if skipped:
         info["skipped_edges"] = open_edges.tolist()
-    mesh = QuadMesh(points, quads, face_ids, normals=normals, info=info)
+    mesh = QuadMesh(points, quads, face_ids, normals=normals, info=info,
+                    face_names=model.names.faces, body_names=model.names.bodies)
     # a mesh with a folded quad is not handed back as if it were fine
     bad = np.unique(mesh.face_ids[mesh.scaled_jacobian() <= 0])
     if len(bad):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import sys
@@ -125,9 +126,10 @@ def _stage(target: Path, write: Callable[[str], None], made: list[Path]) -> str:
 def _write_outputs(mesh, output: Path | None, report: Path | None, report_text: str) -> None:
     """Write the mesh and the report, each complete before either is renamed into place.
 
-    On a failure before the renames, the temporary files and the folders made for them are
-    removed and nothing the user had is touched. The one failure left after that, the report's
-    rename after the mesh's, keeps the new mesh (it is complete) and says so.
+    The report's histogram (:func:`histogram_path`) is staged with them. On a failure before
+    the renames, the temporary files and the folders made for them are removed and nothing the
+    user had is touched. The one failure left after that, a rename after the first, keeps the
+    files renamed so far (each is complete) and says which.
     """
     from .io import default_file_mode
 
@@ -137,17 +139,19 @@ def _write_outputs(mesh, output: Path | None, report: Path | None, report_text: 
         os.chmod(tmp, default_file_mode())  # mkstemp makes 0600; give the file the usual mode
 
     made: list[Path] = []
-    staged: list[tuple[str, Path]] = []
+    staged: list[tuple[str, Path, str]] = []
     try:
         if output is not None:
-            staged.append((_stage(output, mesh.write, made), output))
+            staged.append((_stage(output, mesh.write, made), output, "the mesh"))
         if report is not None:
-            staged.append((_stage(report, write_report, made), report))
-        tmp, target = staged[0]
+            staged.append((_stage(report, write_report, made), report, "the report"))
+            hist = histogram_path(report)
+            staged.append((_stage(hist, lambda tmp: _write_histogram(mesh, tmp), made), hist, "the report's histogram"))
+        tmp, target, _ = staged[0]
         os.replace(tmp, target)
         staged.pop(0)
     except BaseException:
-        for tmp, _ in staged:
+        for tmp, _, _ in staged:
             if os.path.exists(tmp):
                 os.unlink(tmp)
         for folder in reversed(made):
@@ -156,29 +160,86 @@ def _write_outputs(mesh, output: Path | None, report: Path | None, report_text: 
             except OSError:
                 pass
         raise
-    if staged:
-        tmp, target = staged[0]
+    written = [str(output if output is not None else report)]
+    while staged:
+        tmp, target, what = staged.pop(0)
         try:
             os.replace(tmp, target)
         except BaseException as exc:
-            os.unlink(tmp)
+            for t in [tmp] + [t for t, _, _ in staged]:
+                if os.path.exists(t):
+                    os.unlink(t)
             if isinstance(exc, OSError):
-                raise DmshError(f"wrote the mesh {output}, but not the report: {_one_line(exc)}") from exc
+                raise DmshError(f"wrote {', '.join(written)}, but not {what} {target}: {_one_line(exc)}") from exc
             raise
+        written.append(str(target))
 
 
-def _load(path: Path, size: float | None, method: str, workers: int | None = None, bar=False, executor="process", decompose="auto", max_quads=MAX_QUADS, on_error="raise", fragment=False):
+def histogram_path(report: Path) -> Path:
+    """Where ``--report`` puts its histogram: beside it, ``.png`` for its suffix."""
+    hist = report.with_suffix(".png")
+    return hist if hist != report else report.with_name(report.stem + ".histogram.png")
+
+
+def _write_histogram(mesh, tmp: str) -> None:
+    from .viz import histogram
+
+    histogram(mesh, tmp)
+
+
+def _sizes(pairs: list[str] | None, option: str, names: bool) -> dict | None:
+    """``--face-size K=V`` values as ``{key: size}`` (K an index, or a name where ``names``);
+    OptionError naming the option for anything else."""
+    if not pairs:
+        return None
+    out: dict = {}
+    for pair in pairs:
+        key, eq, value = pair.rpartition("=")
+        try:
+            h = float(value)
+        except ValueError:
+            h = float("nan")
+        if not eq or not key or not (math.isfinite(h) and h > 0):
+            raise OptionError(f"{option} {pair!r}: give KEY=SIZE with a positive size, KEY a {'face index or name' if names else 'edge index'}")
+        if key.isdigit():
+            out[int(key)] = h
+        elif names:
+            out[key] = h
+        else:
+            raise OptionError(f"{option} {pair!r}: edges are given by index (dmsh-cad info lists them)")
+    return out
+
+
+def _local_options(args) -> dict:
+    """The local size options given on the command line, as ``mesh_step``'s keywords."""
+    local = {
+        "min_size": getattr(args, "min_size", None),
+        "max_size": getattr(args, "max_size", None),
+        "segments_per_circle": getattr(args, "segments_per_circle", None),
+        "face_sizes": _sizes(getattr(args, "face_size", None), "--face-size", names=True),
+        "edge_sizes": _sizes(getattr(args, "edge_size", None), "--edge-size", names=False),
+    }
+    for flag, v in (("--min-size", local["min_size"]), ("--max-size", local["max_size"]), ("--segments-per-circle", local["segments_per_circle"])):
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise OptionError(f"{flag} must be a positive number, got {v}")
+    return {k: v for k, v in local.items() if v is not None}
+
+
+def _load(path: Path, size: float | None, method: str, workers: int | None = None, bar=False, executor="process", decompose="auto", max_quads=MAX_QUADS, on_error="raise", fragment=False, local: dict | None = None):
     from .io import read_domain
     from .planar import mesh_polygon
 
     suffix = path.suffix.lower()
     if suffix == ".json":
+        if local:
+            flags = ", ".join("--" + k.replace("_", "-").replace("sizes", "size") for k in local)
+            raise OptionError(f"{flags}: local sizes are for STEP input; a .json domain takes --size only")
         outer, holes = read_domain(path)
         return mesh_polygon(outer, holes, size=size, method=method, decompose=decompose, max_quads=max_quads)
     if suffix in STEP_SUFFIXES:
         from .surface import mesh_step
 
-        return mesh_step(path, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=bar, max_quads=max_quads, on_error=on_error, fragment=fragment)
+        return mesh_step(path, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=bar, max_quads=max_quads, on_error=on_error, fragment=fragment, **(local or {}))
     raise GeometryError(
         f"unsupported input {path.name!r}: expected a STEP file (.step, .stp) or a .json 2D domain"
     )
@@ -226,11 +287,14 @@ def _cmd_mesh(args) -> int:
         _check_target(output, "-o")
     if report is not None:
         _check_target(report, "--report")
+        _check_target(histogram_path(report), "--report's histogram")
         for other, what in ((path, "input"), (output, "mesh")):
-            if other is not None and _same_file(report, other):
-                raise OptionError(f"--report {report} would overwrite the {what}")
+            for mine in (report, histogram_path(report)):
+                if other is not None and _same_file(mine, other):
+                    raise OptionError(f"--report {report} would overwrite the {what} ({mine})")
     max_quads = None if args.max_quads == 0 else args.max_quads
-    mesh = _load(path, args.size, args.method, args.workers, bar=sys.stderr.isatty(), executor=args.executor, decompose=args.decompose, max_quads=max_quads, on_error=args.on_error, fragment=args.fragment)
+    local = _local_options(args)
+    mesh = _load(path, args.size, args.method, args.workers, bar=sys.stderr.isatty(), executor=args.executor, decompose=args.decompose, max_quads=max_quads, on_error=args.on_error, fragment=args.fragment, local=local)
     mesh.validate()
     seconds = time.perf_counter() - t0
     report_text = ""
@@ -251,7 +315,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = argparse.ArgumentParser(prog="dmsh_cad", description="All-quad meshes of CAD models.")
     sub = p.add_subparsers(dest="command", required=True)
-    m = sub.add_parser("mesh", help="mesh a 2D domain (.json)")
+    m = sub.add_parser("mesh", help="mesh a STEP file (.step, .stp) or a 2D domain (.json)")
     m.add_argument("input")
     m.add_argument("-o", "--output", help="mesh file; the suffix picks the format")
     m.add_argument("--size", type=float, default=None, help="target edge length")
@@ -279,13 +343,26 @@ def build_parser() -> argparse.ArgumentParser:
         "--fragment", action="store_true",
         help="cut touching or overlapping bodies along one another first: their interface is meshed once, shared",
     )
-    m.add_argument("--report", help="write a JSON quality report here")
+    m.add_argument("--min-size", type=float, default=None, help="smallest edge length anywhere (default: --size / 20)")
+    m.add_argument("--max-size", type=float, default=None, help="largest edge length anywhere")
+    m.add_argument(
+        "--segments-per-circle", type=float, default=None,
+        help="segments of a full circle at most: the curvature rule (default 16)",
+    )
+    m.add_argument(
+        "--face-size", action="append", metavar="FACE=SIZE",
+        help="edge length on a face's edges; FACE an index (dmsh-cad info) or a name of faces or bodies in the STEP; repeatable",
+    )
+    m.add_argument("--edge-size", action="append", metavar="EDGE=SIZE", help="edge length on one edge (by index); repeatable")
+    m.add_argument("--report", help="write a JSON quality report here, and its histogram of the scaled Jacobian beside it (.png)")
     m.set_defaults(func=_cmd_mesh)
     v = sub.add_parser("view", help="show a mesh (STEP, .json domain or mesh file) in PyVista")
     v.add_argument("input")
     v.add_argument("--screenshot", help="render off-screen to this PNG instead of a window")
     v.add_argument("--color", choices=["quality", "face"], default="quality")
     v.add_argument("--size", type=float, default=None)
+    v.add_argument("--worst", type=int, default=None, metavar="N", help="draw the N worst quads in red and frame them")
+    v.add_argument("--histogram", metavar="FILE.png", help="also write a PNG histogram of the scaled Jacobian")
     v.set_defaults(func=_cmd_view)
     i = sub.add_parser("info", help="list the faces, surface types and edges of a STEP file")
     i.add_argument("input")
@@ -295,7 +372,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _cmd_view(args) -> int:
     from .io import SUFFIXES, read
-    from .viz import SCREENSHOT_SUFFIXES, show, window_unavailable
+    from .viz import SCREENSHOT_SUFFIXES, histogram, show, window_unavailable
 
     path = Path(args.input)
     _check_input(path)
@@ -309,11 +386,21 @@ def _cmd_view(args) -> int:
         _check_target(shot, "--screenshot")
     elif reason := window_unavailable():
         raise DisplayMissing(f"{reason}: use --screenshot FILE.png to render off-screen")
+    if args.worst is not None and args.worst < 1:
+        raise OptionError(f"--worst must be 1 or more, got {args.worst}")
+    if args.histogram:
+        hist = Path(args.histogram)
+        if hist.suffix.lower() != ".png":
+            raise OptionError(f"--histogram {hist.name!r}: a histogram is a .png")
+        _check_target(hist, "--histogram")
     if path.suffix.lower() in SUFFIXES:
         mesh = read(path)
     else:
         mesh = _load(path, args.size, "auto")
-    show(mesh, color=args.color, screenshot=args.screenshot, title=f"dmsh_cad view {path.name}")
+    if args.histogram:
+        histogram(mesh, args.histogram)
+        print(f"wrote {args.histogram}")
+    show(mesh, color=args.color, screenshot=args.screenshot, title=f"dmsh_cad view {path.name}", worst=args.worst)
     if args.screenshot:
         print(f"wrote {args.screenshot}")
     return 0

@@ -2,8 +2,10 @@
 
 Most formats go through meshio. Two are written here, because meshio's writers give files their
 clients cannot use: ``.msh`` (Gmsh 4.1 with an entity per CAD face, curve and point entities
-for the nodes on CAD edges and vertices, a physical group per face) and ``.inp`` (Abaqus /
-CalculiX shell elements, coordinates a solver's fields hold, an element and a node set per face).
+for the nodes on CAD edges and vertices, a physical group per group of faces) and ``.inp``
+(Abaqus / CalculiX shell elements, coordinates a solver's fields hold, an element and a node
+set per group of faces). The groups are the CAD's names of faces and bodies, ``face_<i>`` for
+a face without one (:mod:`dmsh_cad.groups`).
 
 Every write goes to a temporary file in the target folder first and is renamed over the target
 only when complete, so a failed write never leaves a half-written file behind.
@@ -23,11 +25,22 @@ from typing import IO, TYPE_CHECKING, Any, Literal, get_args
 import numpy as np
 
 from .errors import GeometryError, OptionError
+from .groups import FaceGroup, face_groups
 
 if TYPE_CHECKING:
     from .mesh import QuadMesh
 
-__all__ = ["write", "read", "read_domain", "SUFFIXES", "InpElement", "MeshEntities", "mesh_entities"]
+__all__ = [
+    "write",
+    "read",
+    "read_domain",
+    "SUFFIXES",
+    "InpElement",
+    "MeshEntities",
+    "mesh_entities",
+    "msh_physical_tags",
+    "vtu_names",
+]
 
 #: suffix -> meshio file format
 SUFFIXES = {
@@ -58,6 +71,47 @@ def _to_meshio(mesh: QuadMesh):
     )
 
 
+def vtu_names(mesh: QuadMesh) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The CAD's names as a .vtu holds them: ``(name_id, field_data)``.
+
+    ``name_id`` is ``(M,)`` int64, per quad the index of its face's name (-1: the face has
+    none); ``field_data`` maps ``"name:<name>"`` to ``[index]`` and ``"body:<name>"`` to the
+    sorted face ids of a named body (names made safe as ``"field"`` names,
+    :mod:`dmsh_cad.groups`). Both empty-handed (all -1, ``{}``) for a mesh without names.
+    """
+    name_id = np.full(len(mesh.quads), -1, dtype=np.int64)
+    field: dict[str, np.ndarray] = {}
+    k = 0
+    for g in face_groups(mesh, "field"):
+        if g.kind == "named":
+            name_id[np.isin(mesh.face_ids, g.faces)] = k
+            field[f"name:{g.name}"] = np.array([k], dtype=np.int64)
+            k += 1
+        elif g.kind == "body":
+            field[f"body:{g.name}"] = np.array(g.faces, dtype=np.int64)
+    return name_id, field
+
+
+def _add_vtu_field_data(path: str, field: dict[str, np.ndarray]) -> None:
+    """Put ``field`` into the ``<FieldData>`` of the .vtu meshio wrote at ``path`` (meshio reads
+    field data from a .vtu but does not write it): int64 arrays, in ASCII."""
+    from xml.sax.saxutils import quoteattr
+
+    with open(path, encoding="utf-8") as fh:
+        text = fh.read()
+    at = text.find("<UnstructuredGrid>")
+    if at < 0:
+        raise GeometryError(f"cannot add names to {Path(path).name}: not the .vtu meshio writes")
+    at += len("<UnstructuredGrid>")
+    arrays = "".join(
+        f'<DataArray type="Int64" Name={quoteattr(k)} NumberOfTuples="{len(v)}" format="ascii">'
+        f"{' '.join(map(str, v.tolist()))}</DataArray>\n"
+        for k, v in field.items()
+    )
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(f"{text[:at]}\n<FieldData>\n{arrays}</FieldData>{text[at:]}")
+
+
 def default_file_mode() -> int:
     """0666 less the process umask, as open() would give a new file."""
     mask = os.umask(0)
@@ -68,12 +122,17 @@ def default_file_mode() -> int:
 def write(mesh: QuadMesh, path: str | PathLike, **kwargs: Any) -> None:
     """Write ``mesh`` to ``path``; the suffix picks the format (see :data:`SUFFIXES`).
 
-    ``.msh`` is Gmsh 4.1 (ASCII): a surface entity and a physical group ``face_<i>`` (tag
-    i + 1) per CAD face, the nodes on CAD edges and vertices in curve and point entities (see
-    :func:`mesh_entities`); it takes no options. ``.inp`` is an Abaqus / CalculiX mesh: shell
-    elements (``element=``, one of :data:`InpElement`, default ``"S4"``), coordinates as
-    ``%.9e``, ``*ELSET`` and ``*NSET`` ``face_<i>`` per CAD face. Other suffixes go through
-    meshio, which takes ``kwargs``.
+    ``.msh`` is Gmsh 4.1 (ASCII): a surface entity (tag i + 1) per CAD face i, the nodes on
+    CAD edges and vertices in curve and point entities (see :func:`mesh_entities`), and a
+    physical group per group of faces (:mod:`dmsh_cad.groups`): ``face_<i>`` (tag i + 1) for a
+    face without a name, one group for all the faces the CAD gave one name (tag: its lowest
+    face + 1), and one per named body (tags after the faces'; its surfaces are in their face
+    group too); it takes no options. ``.inp`` is an Abaqus / CalculiX mesh: shell elements
+    (``element=``, one of :data:`InpElement`, default ``"S4"``), coordinates as ``%.9e``, an
+    ``*ELSET`` and an ``*NSET`` per group of faces, named as in the .msh but spelt as Abaqus
+    names are. ``.vtu`` has ``face_id`` per quad and, where the CAD named faces or bodies,
+    ``name_id`` and the names in its field data (:func:`vtu_names`). Other suffixes go through
+    meshio, which takes ``kwargs`` (their cells carry ``face_id``, no names).
 
     Raises:
         GeometryError: unknown or unsupported suffix.
@@ -103,9 +162,15 @@ def write(mesh: QuadMesh, path: str | PathLike, **kwargs: Any) -> None:
             m.cell_data = {}
         if fmt == "xdmf":
             kwargs.setdefault("data_format", "XML")  # no .h5 side file: one file, renamed atomically
+        field: dict[str, np.ndarray] = {}
+        if fmt == "vtu" and (mesh.face_names or mesh.body_names):
+            name_id, field = vtu_names(mesh)
+            m.cell_data["name_id"] = [name_id]
 
         def dump(tmp: str) -> None:
             m.write(tmp, **kwargs)
+            if field:
+                _add_vtu_field_data(tmp, field)
 
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = None
@@ -238,6 +303,21 @@ def _no_options() -> dict[str, Any]:
     return {}
 
 
+def msh_physical_tags(groups: list[FaceGroup]) -> list[int]:
+    """The Gmsh physical tag of each of ``groups`` (:func:`dmsh_cad.groups.face_groups`): a
+    face group's is its lowest face id + 1 (``face_<i>`` is tag i + 1, as before there were
+    names), a body group's follows the highest face id + 1."""
+    top = max((f for g in groups for f in g.faces), default=-1) + 1
+    tags, k = [], 0
+    for g in groups:
+        if g.kind == "body":
+            k += 1
+            tags.append(top + k)
+        else:
+            tags.append(g.faces[0] + 1)
+    return tags
+
+
 def _write_msh41(mesh: QuadMesh, f: IO[str]) -> None:
     """Gmsh 4.1 ASCII: entities, nodes by entity, quads by face (see :func:`write`)."""
     pts, quads, fids = mesh.points, mesh.quads, mesh.face_ids
@@ -247,9 +327,15 @@ def _write_msh41(mesh: QuadMesh, f: IO[str]) -> None:
     for c, fs in enumerate(ent.curve_faces):
         for fc in fs:
             bounding[fc].append(c + 1)
+    groups = face_groups(mesh, "gmsh")
+    tags = msh_physical_tags(groups)
+    physical: dict[int, list[int]] = {int(fc): [] for fc in faces}  # face -> its groups' tags
+    for g, tag in zip(groups, tags):  # face groups first: a reader taking one tag takes that
+        for fc in g.faces:
+            physical[fc].append(tag)
     f.write("$MeshFormat\n4.1 0 8\n$EndMeshFormat\n")
-    f.write(f"$PhysicalNames\n{len(faces)}\n")
-    f.writelines(f'2 {fc + 1} "face_{fc}"\n' for fc in faces)
+    f.write(f"$PhysicalNames\n{len(groups)}\n")
+    f.writelines(f'2 {tag} "{g.name}"\n' for g, tag in zip(groups, tags))
     f.write("$EndPhysicalNames\n$Entities\n")
     f.write(f"{len(ent.point_nodes)} {len(ent.curve_nodes)} {len(faces)} 0\n")
     for k, v in enumerate(ent.point_nodes):
@@ -258,9 +344,10 @@ def _write_msh41(mesh: QuadMesh, f: IO[str]) -> None:
         a, b = ent.curve_points[c] + 1
         f.write(f"{c + 1} {_bbox(pts[chain])} 0 2 {a} {-b}\n")
     for fc in faces:
-        bc = bounding[int(fc)]
+        bc, ph = bounding[int(fc)], physical[int(fc)]
         used = np.unique(quads[fids == fc])
-        f.write(" ".join([f"{fc + 1} {_bbox(pts[used])} 1 {fc + 1} {len(bc)}", *map(str, bc)]) + "\n")
+        words = [f"{fc + 1} {_bbox(pts[used])}", str(len(ph)), *map(str, ph), str(len(bc)), *map(str, bc)]
+        f.write(" ".join(words) + "\n")
     f.write("$EndEntities\n")
 
     # nodes: one block per entity that holds any (tags = index + 1, in mesh order within a block)
@@ -305,23 +392,26 @@ def _write_ids(f: IO[str], ids: np.ndarray) -> None:
 
 
 def _write_inp(mesh: QuadMesh, f: IO[str], element: str = "S4") -> None:
-    """Abaqus / CalculiX input: nodes, elements, a set per face (see :func:`write`)."""
+    """Abaqus / CalculiX input: nodes, elements, a set per group of faces (see :func:`write`)."""
     pts, quads, fids = mesh.points, mesh.quads, mesh.face_ids
+    named = ""
+    if mesh.face_names or mesh.body_names:
+        named = ", or the CAD's name of the face, and one per named body"
     f.write(
         f"** dmsh-cad all-quad surface mesh: {len(pts)} nodes, {len(quads)} {element} elements,"
         f" {len(np.unique(fids))} faces\n"
-        "** sets: NALL, EALL and face_<i> (*ELSET and *NSET) for CAD face i\n"
+        f"** sets: NALL, EALL and face_<i> (*ELSET and *NSET) for CAD face i{named}\n"
     )
     f.write("*NODE, NSET=NALL\n")
     np.savetxt(f, np.column_stack([np.arange(1, len(pts) + 1), pts]),
                fmt=["%d", "%.9e", "%.9e", "%.9e"], delimiter=", ")
     f.write(f"*ELEMENT, TYPE={element}, ELSET=EALL\n")
     np.savetxt(f, np.column_stack([np.arange(1, len(quads) + 1), quads + 1]), fmt="%d", delimiter=", ")
-    for fc in np.unique(fids):
-        sel = np.flatnonzero(fids == fc)
-        f.write(f"*ELSET, ELSET=face_{fc}\n")
+    for g in face_groups(mesh, "abaqus"):
+        sel = np.flatnonzero(np.isin(fids, g.faces))
+        f.write(f"*ELSET, ELSET={g.name}\n")
         _write_ids(f, sel + 1)
-        f.write(f"*NSET, NSET=face_{fc}\n")
+        f.write(f"*NSET, NSET={g.name}\n")
         _write_ids(f, np.unique(quads[sel]) + 1)
 
 
@@ -368,17 +458,35 @@ def read(path: str | PathLike) -> QuadMesh:
         points = np.empty_like(points)
         points[tags] = m.points
         quads = tags[quads]
+
+    def quad_data(key: str) -> np.ndarray:
+        return np.concatenate([d for c, d in zip(m.cells, m.cell_data[key]) if c.type == "quad"])
+
     fids = None
     if "face_id" in m.cell_data:
-        fids = np.concatenate(
-            [d for c, d in zip(m.cells, m.cell_data["face_id"]) if c.type == "quad"]
-        )
+        fids = quad_data("face_id")
+    elif "gmsh:geometrical" in m.cell_data:  # the surface entity: ours are face id + 1
+        fids = quad_data("gmsh:geometrical") - 1
     elif "gmsh:physical" in m.cell_data:
-        fids = np.concatenate(
-            [d for c, d in zip(m.cells, m.cell_data["gmsh:physical"]) if c.type == "quad"]
-        ) - 1
+        fids = quad_data("gmsh:physical") - 1
+    face_names, body_names = {}, {}
+    if fids is not None and "name_id" in m.cell_data:  # a .vtu of ours with names
+        face_names, body_names = _names_from_field_data(fids, quad_data("name_id"), m.field_data)
     pts = points if points.shape[1] == 3 else np.column_stack([points, np.zeros(len(points))])
-    return QuadMesh(pts, quads, fids)
+    return QuadMesh(pts, quads, fids, face_names=face_names, body_names=body_names)
+
+
+def _names_from_field_data(fids: np.ndarray, name_id: np.ndarray, field: dict[str, np.ndarray]):
+    """``(face_names, body_names)`` back from what :func:`vtu_names` wrote."""
+    index = {int(np.asarray(v).reshape(-1)[0]): k[5:] for k, v in field.items() if k.startswith("name:")}
+    face_names = {}
+    for f, k in zip(fids.tolist(), name_id.tolist()):
+        if k in index:
+            face_names.setdefault(int(f), index[k])
+    body_names = {
+        k[5:]: np.asarray(v).reshape(-1).tolist() for k, v in field.items() if k.startswith("body:")
+    }
+    return face_names, body_names
 
 
 def _msh41_node_tags(path: Path) -> np.ndarray | None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from os import PathLike
@@ -40,6 +41,12 @@ class QuadMesh:
             normal +z.
         info: free-form report: ``info["blocks"]`` has one dict per meshed region with its
             ``"method"``, ``"steps"`` and ``"seconds"``; stage timings and the like.
+        face_names: the CAD's own name of a face id (read-only; a face without one has no
+            entry, and the writers call it ``face_<id>``). Faces with the same name are one
+            group in the files (:mod:`dmsh_cad.groups`).
+        body_names: each named body of the CAD (a STEP product, a build123d ``label``, a
+            CadQuery assembly part) -> the sorted ids of its faces (read-only); bodies with the
+            same name are one entry.
     """
 
     points: np.ndarray
@@ -47,6 +54,8 @@ class QuadMesh:
     face_ids: np.ndarray | None = None
     normals: np.ndarray | None = None
     info: dict[str, Any] = field(default_factory=dict)
+    face_names: Mapping[int, str] = field(default_factory=dict)
+    body_names: Mapping[str, tuple[int, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         pts = np.asarray(self.points, dtype=np.float64)
@@ -71,6 +80,8 @@ class QuadMesh:
             if val is not None:
                 val.setflags(write=False)
             object.__setattr__(self, name, val)
+        object.__setattr__(self, "face_names", _checked_face_names(self.face_names))
+        object.__setattr__(self, "body_names", _checked_body_names(self.body_names))
 
     # -- derived connectivity ---------------------------------------------------------------
     @cached_property
@@ -107,6 +118,13 @@ class QuadMesh:
             s["quads"] = int((self.face_ids == f).sum())
             out[int(f)] = s
         return out
+
+    def faces_named(self, name: str) -> tuple[int, ...]:
+        """Sorted ids of the faces the CAD called ``name``: the faces with that name of their
+        own and the faces of the bodies with that name (empty where there are none)."""
+        faces = {f for f, n in self.face_names.items() if n == name}
+        faces.update(self.body_names.get(name, ()))
+        return tuple(sorted(faces))
 
     # -- quality ----------------------------------------------------------------------------
     def scaled_jacobian(self) -> np.ndarray:
@@ -213,11 +231,77 @@ class QuadMesh:
     def scaled(self, factor: float) -> QuadMesh:
         """A copy with coordinates multiplied by ``factor``."""
         return QuadMesh(
-            self.points * factor, self.quads, self.face_ids, self.normals, dict(self.info)
+            self.points * factor, self.quads, self.face_ids, self.normals, dict(self.info),
+            self.face_names, self.body_names,
         )
+
+    def to_pyvista(self):
+        """A ``pyvista.PolyData`` of the quads, with cell arrays ``scaled_jacobian`` and
+        ``face_id`` (needs pyvista: :func:`dmsh_cad.viz.to_pyvista`)."""
+        from .viz import to_pyvista
+
+        return to_pyvista(self)
+
+    def to_meshio(self):
+        """A ``meshio.Mesh`` of the quads, with the cell data the files carry (``face_id``,
+        ``scaled_jacobian``, Gmsh's physical and geometrical tags)."""
+        from .io import _to_meshio
+
+        return _to_meshio(self)
+
+    def _repr_png_(self) -> bytes | None:
+        """What a Jupyter notebook shows: an off-screen 800x600 PyVista picture coloured by
+        quality, or ``None`` (the text repr) where no picture can be rendered."""
+        try:
+            from .viz import png_bytes
+
+            return png_bytes(self)
+        except Exception:  # a missing pyvista or GL must not break a notebook cell
+            return None
 
     def write(self, path: str | PathLike, **kwargs: Any) -> None:
         """Write through meshio, format by suffix, atomically (see :func:`dmsh_cad.io.write`)."""
         from .io import write
 
         write(self, path, **kwargs)
+
+
+class _ReadOnlyDict(dict):
+    """A dict that refuses changes, as the mesh's arrays do (and pickles, unlike a
+    ``MappingProxyType``)."""
+
+    def _refuse(self, *args: Any, **kwargs: Any) -> None:
+        raise TypeError("the names of a QuadMesh are read-only")
+
+    __setitem__ = __delitem__ = __ior__ = clear = pop = popitem = setdefault = update = _refuse
+
+    def __reduce__(self):
+        return (type(self), (dict(self),))
+
+
+def _checked_face_names(names: Mapping[int, str]) -> Mapping[int, str]:
+    """A read-only copy of face id -> name, ids sorted; MeshingError where it is not one."""
+    try:
+        items = sorted((_face_id(k), v) for k, v in dict(names).items())
+    except (TypeError, ValueError) as exc:
+        raise MeshingError(f"face_names must map face ids to names: {exc}") from None
+    if any(not isinstance(v, str) or not v for _, v in items):
+        raise MeshingError("face_names must map face ids to non-empty strings")
+    return _ReadOnlyDict(items)
+
+
+def _checked_body_names(names: Mapping[str, Any]) -> Mapping[str, tuple[int, ...]]:
+    """A read-only copy of body name -> sorted face ids; MeshingError where it is not one."""
+    try:
+        out = {k: tuple(sorted({_face_id(f) for f in v})) for k, v in dict(names).items()}
+    except (TypeError, ValueError) as exc:
+        raise MeshingError(f"body_names must map names to face ids: {exc}") from None
+    if any(not isinstance(k, str) or not k for k in out):
+        raise MeshingError("body_names must have non-empty string keys")
+    return _ReadOnlyDict(out)
+
+
+def _face_id(k: Any) -> int:
+    if isinstance(k, bool) or int(k) != k or k < 0:
+        raise ValueError(f"{k!r} is not a face id")
+    return int(k)

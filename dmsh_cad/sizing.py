@@ -2,11 +2,164 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from occ_bridge.model import BRepModel
 
-__all__ = ["default_size", "edge_segments", "match_strip_sides", "node_fractions", "wire_minimum"]
+from .errors import OptionError
+
+__all__ = ["LocalSizes", "resolve_sizes", "default_size", "edge_segments", "match_strip_sides", "node_fractions", "wire_minimum"]
+
+#: a full circle's segments where nothing else is asked (one segment turns by 22.5 degrees)
+SEGMENTS_PER_CIRCLE = 16
+
+
+@dataclass(frozen=True)
+class LocalSizes:
+    """The sizes asked for beyond one global size (:func:`edge_segments`).
+
+    The size at a point of an edge is the most specific of: the edge's own size (``edges``),
+    the smallest size of the faces it bounds (``faces``), the size field there (``field``) and
+    the global size; then at most what ``segments_per_circle`` allows on a curved edge and 1.5
+    times the local thickness; then clipped to ``[min_size, max_size]``. Each face spreads its
+    edges' sizes over itself, growing by ``growth`` per unit of distance.
+
+    Attributes:
+        min_size: the smallest size anywhere (default: the global size / 20).
+        max_size: the largest size anywhere (default: none).
+        segments_per_circle: segments of a full circle at most (curvature: a segment turns by
+            at most ``2 pi / segments_per_circle``).
+        faces: face index -> size on its edges.
+        edges: edge index -> size on it.
+        field: ``field(xyz) -> sizes``: ``(N, 3)`` points on edges in, ``(N,)`` sizes out.
+        growth: how fast sizes may grow with distance (0.3: by 0.3 per unit of length).
+    """
+
+    min_size: float | None = None
+    max_size: float | None = None
+    segments_per_circle: float = SEGMENTS_PER_CIRCLE
+    faces: Mapping[int, float] = field(default_factory=dict)
+    edges: Mapping[int, float] = field(default_factory=dict)
+    field: Callable[[np.ndarray], np.ndarray] | None = None
+    growth: float = 0.3
+
+    def __post_init__(self) -> None:
+        for name in ("min_size", "max_size"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+                raise OptionError(f"{name} must be a positive number, got {v!r}")
+        if self.min_size is not None and self.max_size is not None and self.min_size > self.max_size:
+            raise OptionError(f"min_size {self.min_size} is above max_size {self.max_size}")
+        spc = self.segments_per_circle
+        if not (isinstance(spc, (int, float)) and np.isfinite(spc) and spc >= 3):
+            raise OptionError(f"segments_per_circle must be a number of at least 3, got {spc!r}")
+        if not (isinstance(self.growth, (int, float)) and np.isfinite(self.growth) and self.growth >= 0):
+            raise OptionError(f"growth must be 0 or more, got {self.growth!r}")
+        for what, sizes in (("face", self.faces), ("edge", self.edges)):
+            for k, v in sizes.items():
+                if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+                    raise OptionError(f"the size of {what} {k!r} must be a positive number, got {v!r}")
+        if self.field is not None and not callable(self.field):
+            raise OptionError(f"size_field must be callable as field(xyz) -> sizes, got {type(self.field).__name__}")
+
+    def check_indices(self, model: BRepModel) -> None:
+        """OptionError naming a face or edge index the model does not have."""
+        for what, sizes, n in (("face", self.faces, len(model.faces)), ("edge", self.edges, len(model.edges))):
+            for k in sizes:
+                if not (isinstance(k, (int, np.integer)) and 0 <= k < n):
+                    raise OptionError(f"no {what} {k!r}: the model has {what}s 0 to {n - 1}")
+
+    def base(self, model: BRepModel, edge: int, xyz: np.ndarray, size: float) -> np.ndarray:
+        """The size asked for at the points ``xyz`` of ``edge`` before curvature, thickness and
+        the clip: ``(N,)``."""
+        if edge in self.edges:
+            return np.full(len(xyz), float(self.edges[edge]))
+        fs = [self.faces[f] for f in model.edges[edge].faces if f in self.faces]
+        if fs:
+            return np.full(len(xyz), float(min(fs)))
+        if self.field is None:
+            return np.full(len(xyz), float(size))
+        return field_sizes(self.field, xyz)
+
+
+def resolve_sizes(
+    model: BRepModel,
+    size: float,
+    *,
+    min_size: float | None = None,
+    max_size: float | None = None,
+    segments_per_circle: float | None = None,
+    face_sizes: Mapping[int | str, float] | None = None,
+    edge_sizes: Mapping[int, float] | None = None,
+    size_field: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> LocalSizes | None:
+    """The :class:`LocalSizes` of ``mesh_step``'s keywords for ``model`` (None where none is
+    given): ``face_sizes`` keys that are names become the faces of that name and of the bodies
+    of that name (:attr:`occ_bridge.BRepModel.names`; the smallest size wins where they
+    overlap), the field is bound to the model (:func:`dmsh_cad.fields.bind`). OptionError for
+    a name the model does not have, naming those it has."""
+    given = (min_size, max_size, segments_per_circle, face_sizes, edge_sizes, size_field)
+    if all(v is None for v in given):
+        return None
+    faces: dict[int, float] = {}
+    for key, h in dict(face_sizes or {}).items():
+        for f in _faces_of(model, key):
+            faces[f] = min(faces.get(f, np.inf), h) if isinstance(h, (int, float)) else h
+    for k in dict(edge_sizes or {}):
+        if isinstance(k, str):
+            raise OptionError(f"edge sizes are given by edge index (dmsh-cad info lists them), got {k!r}")
+    if size_field is not None:
+        from .fields import bind
+
+        if not callable(size_field):
+            raise OptionError(f"size_field must be callable as field(xyz) -> sizes, got {type(size_field).__name__}")
+        size_field = bind(size_field, model, size)
+    local = LocalSizes(
+        min_size=min_size,
+        max_size=max_size,
+        segments_per_circle=SEGMENTS_PER_CIRCLE if segments_per_circle is None else segments_per_circle,
+        faces=faces,
+        edges=dict(edge_sizes or {}),
+        field=size_field,
+    )
+    local.check_indices(model)
+    return local
+
+
+def _faces_of(model: BRepModel, key: int | str) -> tuple[int, ...]:
+    """The face indices a ``face_sizes`` key means: an index as it is, a name the faces and
+    bodies of that name."""
+    if not isinstance(key, str):
+        return (key,)
+    names = model.names
+    faces = {f for f, n in names.faces.items() if n == key} | set(names.bodies.get(key, ()))
+    if not faces:
+        known = sorted(set(names.faces.values()) | set(names.bodies))
+        shown = ", ".join(repr(n) for n in known[:20]) + (", ..." if len(known) > 20 else "")
+        raise OptionError(f"no face or body named {key!r} (known: {shown or 'none: the model has no names'})")
+    return tuple(sorted(faces))
+
+
+def field_sizes(fn: Callable[[np.ndarray], np.ndarray], xyz: np.ndarray) -> np.ndarray:
+    """``fn(xyz)`` as ``(N,)`` float64, checked: OptionError where it is not one positive
+    finite size per point (a size field's error is the caller's, said in one line)."""
+    try:
+        h = np.asarray(fn(np.asarray(xyz, dtype=np.float64)), dtype=np.float64)
+    except OptionError:
+        raise
+    except Exception as exc:  # the user's function: its failure is named, not swallowed
+        raise OptionError(f"size_field failed on {len(xyz)} points: {type(exc).__name__}: {exc}") from exc
+    if h.shape == ():
+        h = np.full(len(xyz), float(h))
+    if h.shape != (len(xyz),):
+        raise OptionError(f"size_field returned shape {h.shape} for {len(xyz)} points: it must return one size per point, (N,)")
+    bad = ~(np.isfinite(h) & (h > 0))
+    if bad.any():
+        raise OptionError(f"size_field returned {int(bad.sum())} sizes that are not positive finite numbers (first at {xyz[np.argmax(bad)].tolist()}: {h[np.argmax(bad)]})")
+    return h
 
 
 def default_size(model: BRepModel) -> float:
@@ -180,10 +333,11 @@ def edge_segments(
     model: BRepModel,
     size: float,
     *,
-    chord_angle: float = np.deg2rad(22.5),
+    chord_angle: float | None = None,
     min_size: float | None = None,
-    grading: float = 0.3,
+    grading: float | None = None,
     return_spacing: bool = False,
+    local: LocalSizes | None = None,
 ):
     """``(E,)`` segment count per edge, at least 1.
 
@@ -200,18 +354,27 @@ def edge_segments(
     along them by more than :data:`GRADED_RATIO`: arc-length fractions ``s`` and the fraction
     ``g`` of the integral of ``1 / h`` reached there, so that the nodes can be placed where the
     size asks for them (:func:`node_fractions`) instead of evenly.
+
+    ``local`` (:class:`LocalSizes`) asks for more: sizes per face and edge, a size field, a
+    largest size, a curvature rule and growth of its own (the keywords above, where given,
+    win over it).
     """
-    min_size = size / 20.0 if min_size is None else min_size
-    pts = _edge_samples(model, size)
+    local = LocalSizes() if local is None else local
+    local.check_indices(model)
+    chord_angle = 2 * np.pi / local.segments_per_circle if chord_angle is None else chord_angle
+    grading = local.growth if grading is None else grading
+    min_size = (local.min_size if local.min_size is not None else size / 20.0) if min_size is None else min_size
+    max_size = np.inf if local.max_size is None else local.max_size
+    pts = _edge_samples(model, min(size, max_size, _smallest_asked(local, size)))
     thick = _thickness(model, pts, size)
     hs = {}
     for e in pts:
         ed = model.edges[e]
-        h = float(size)
+        h = local.base(model, e, pts[e], size)
         kmax = float(np.max(ed.curvature)) if len(ed.curvature) else 0.0
         if kmax > 0:
-            h = min(h, chord_angle / kmax)
-        hs[e] = np.maximum(np.minimum(h, 1.5 * thick[e]), min_size)
+            h = np.minimum(h, chord_angle / kmax)
+        hs[e] = np.maximum(np.minimum(np.minimum(h, 1.5 * thick[e]), max_size), min_size)
     if grading:
         hs = _graded(model, pts, hs, grading)
     out = np.ones(len(model.edges), dtype=np.int64)
@@ -225,6 +388,12 @@ def edge_segments(
             spacing[e] = (np.r_[0.0, np.cumsum(seg)] / seg.sum(), np.r_[0.0, np.cumsum(integral)] / integral.sum())
     out = wire_minimum(model, out)
     return (out, spacing) if return_spacing else out
+
+
+def _smallest_asked(local: LocalSizes, size: float) -> float:
+    """The smallest explicit size (faces, edges) or ``size``: the edges are sampled finely
+    enough for it (a size field is sampled at the global size's spacing)."""
+    return float(min([size, *local.faces.values(), *local.edges.values()]))
 
 
 #: an edge whose target size changes along it by more than this factor gets graded nodes

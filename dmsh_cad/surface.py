@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import numbers
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from os import PathLike
 from pathlib import Path
 from typing import Any, Literal, get_args
@@ -45,7 +45,14 @@ from .meshing import PendingBlocks, mesh_blocks
 from .parity import fix_parity
 from .planar import AUTO_ORDER, METHOD_NAMES, METHODS, Method
 from .sampling import EdgeSampling, sample_edges
-from .sizing import default_size, edge_segments, match_strip_sides, wire_minimum
+from .sizing import (
+    LocalSizes,
+    default_size,
+    edge_segments,
+    match_strip_sides,
+    resolve_sizes,
+    wire_minimum,
+)
 
 __all__ = ["mesh_step", "mesh_shape", "mesh_model", "OnError", "ON_ERROR_NAMES", "FaceErrors"]
 
@@ -117,12 +124,13 @@ def method_order(method: str) -> list[str]:
     return order
 
 
-def size_field_counts(model: ob.BRepModel, size: float, counts: np.ndarray | None = None, max_quads: int | None = None):
+def size_field_counts(model: ob.BRepModel, size: float, counts: np.ndarray | None = None, max_quads: int | None = None, sizes: LocalSizes | None = None):
     """``(counts, spacing)`` the size field asks for (or the given counts, each wire made long
-    enough), before parity: the graded edges' spacing with them. OptionError where they would
-    make more than ``max_quads`` quads (:func:`estimate_quads`), before any sampling."""
+    enough), before parity: the graded edges' spacing with them. ``sizes``: the local sizes
+    (:class:`dmsh_cad.sizing.LocalSizes`). OptionError where they would make more than
+    ``max_quads`` quads (:func:`estimate_quads`), before any sampling."""
     if counts is None:
-        n, spacing = edge_segments(model, size, return_spacing=True)
+        n, spacing = edge_segments(model, size, return_spacing=True, local=sizes)
     else:
         n, spacing = wire_minimum(model, counts), {}
     check_quads(estimate_quads(model, n), max_quads)
@@ -145,11 +153,11 @@ def estimate_quads(model: ob.BRepModel, counts: np.ndarray) -> int:
     return int(round(total))
 
 
-def segment_counts(model: ob.BRepModel, size: float, counts: np.ndarray | None = None, max_quads: int | None = None):
+def segment_counts(model: ob.BRepModel, size: float, counts: np.ndarray | None = None, max_quads: int | None = None, sizes: LocalSizes | None = None):
     """The sizing stage without decomposition: ``(counts, spacing)``: segments per edge with
     every face's total even (strip faces' long sides matched node for node), and the graded
     edges' spacing."""
-    n0, spacing = size_field_counts(model, size, counts, max_quads)
+    n0, spacing = size_field_counts(model, size, counts, max_quads, sizes)
     n = fix_parity(model, n0)
     n, matched = match_strip_sides(model, n, size=size)
     if matched:
@@ -159,12 +167,12 @@ def segment_counts(model: ob.BRepModel, size: float, counts: np.ndarray | None =
     return n, spacing
 
 
-def laid_out(model: ob.BRepModel, size: float, counts, decompose: str, lap, max_quads: int | None = None, errors: FaceErrors | None = None, hole_chooser=None):
+def laid_out(model: ob.BRepModel, size: float, counts, decompose: str, lap, max_quads: int | None = None, errors: FaceErrors | None = None, hole_chooser=None, sizes: LocalSizes | None = None):
     """Sizing, a fine sampling, frames, decompose and intervals, then the final sampling and
     frames with the cuts applied: ``(sampling, plans, xyz, layout)`` (:mod:`dmsh_cad.layout`).
     A face ``errors`` skips on the fine sampling has an empty plan on both. ``hole_chooser``:
     who cuts the holes (:func:`dmsh_cad.layout.hole_chooser_for`; None: the geometric chooser)."""
-    n0, spacing = size_field_counts(model, size, counts, max_quads)
+    n0, spacing = size_field_counts(model, size, counts, max_quads, sizes)
     lap("sizing")
     fine = sample_edges(model, n0, spacing)
     fine_plans, _ = plan_faces(model, fine, size, check_parity=False, errors=errors)
@@ -220,6 +228,7 @@ def mesh_model(
     counts: np.ndarray | None = None,
     max_quads: int | None = MAX_QUADS,
     on_error: OnError = "raise",
+    sizes: LocalSizes | None = None,
 ) -> QuadMesh:
     """Mesh every face of an extracted model into one conforming all-quad mesh.
 
@@ -248,6 +257,9 @@ def mesh_model(
             as it would be; ``info["skipped_faces"]`` lists ``{face, kind, reason}``, and
             :meth:`QuadMesh.validate` knows the edges around them are open). MeshingError
             where no face could be meshed.
+        sizes: local sizes beyond the global one (:class:`dmsh_cad.sizing.LocalSizes`, made
+            from ``mesh_step``'s keywords by :func:`dmsh_cad.sizing.resolve_sizes`); its field
+            must be bound to ``model`` already.
 
     A size above the model's bounding-box diagonal is clamped to it
     (``info["size_clamped"]``: the size asked for and the size used).
@@ -270,14 +282,14 @@ def mesh_model(
         size = model.diagonal
     lap = Laps()
     if decompose == "none":
-        n, spacing = segment_counts(model, size, counts, max_quads)
+        n, spacing = segment_counts(model, size, counts, max_quads, sizes)
         lap("sizing+parity")
         sampling = sample_edges(model, n, spacing)
         lap("sampling")
         plans, xyz = plan_faces(model, sampling, size, errors=errors)
         lap("frames")
     else:
-        sampling, plans, xyz, layout = laid_out(model, size, counts, decompose, lap, max_quads, errors, chooser)
+        sampling, plans, xyz, layout = laid_out(model, size, counts, decompose, lap, max_quads, errors, chooser, sizes)
         mesh_info.update(intervals_seconds=layout.seconds, cuts=len(layout.cuts))
         if chooser is not None:
             mesh_info["hole_agent"] = chooser.info(_kept_cuts(layout))
@@ -354,19 +366,23 @@ def _lift_skipping(model, blocks, results, order, xyz, plans, decompose, remesh,
     return keep_better_whole(model, plans, out_b, out_l, order, xyz, remesh)
 
 
-def _load_and_mesh(load, progress, fragment: bool = False, **options) -> QuadMesh:
-    """Load a shape (``load()`` -> TopoDS_Shape), fragment its bodies if asked, extract it and
-    mesh it with ``options`` (as :func:`mesh_model`); the load and fragment times go into
-    ``info["timings"]``."""
+def _load_and_mesh(load, progress, fragment: bool = False, local: dict | None = None, **options) -> QuadMesh:
+    """Load a shape (``load()`` -> :class:`occ_bridge.NamedShape`), fragment its bodies if
+    asked, extract it and mesh it with ``options`` (as :func:`mesh_model`) and the local sizes
+    ``local`` (:func:`dmsh_cad.sizing.resolve_sizes`' keywords); the load and fragment times go
+    into ``info["timings"]``, the CAD's names onto the mesh."""
     t = time.perf_counter()
-    shape = wrap_occ(load)
+    named = wrap_occ(load)
     extra = {}
     if fragment:
         t_fragment = time.perf_counter()
-        shape = wrap_occ(lambda: ob.fragment(shape))
+        named = wrap_occ(lambda: ob.fragment_named(named))
         extra["fragment"] = time.perf_counter() - t_fragment
-    model = wrap_occ(lambda: ob.extract_model(shape))
+    model = wrap_occ(lambda: ob.extract_model(named.shape, names=named.names))
     timings = {"load": time.perf_counter() - t - extra.get("fragment", 0.0), **extra}
+    if local:
+        size = default_size(model) if options.get("size") is None else min(options["size"], model.diagonal)
+        options["sizes"] = resolve_sizes(model, size, **local)
     mesh = _run_with_progress(model, progress, **options)
     mesh.info["timings"] = {**timings, **mesh.info["timings"]}
     mesh.info["fragment"] = bool(fragment)
@@ -394,6 +410,21 @@ def _check_decompose(decompose: Any) -> None:
     if decompose not in DECOMPOSE_NAMES:
         raise OptionError(f"unknown decompose {decompose!r}: use {', '.join(DECOMPOSE_NAMES)}")
     hole_chooser_for(decompose)
+
+
+def _check_local(min_size, max_size, segments_per_circle, face_sizes, edge_sizes, size_field) -> dict:
+    """The local size keywords given (none: ``{}``), their values checked before anything is
+    loaded (OptionError); names and indices are checked on the model."""
+    local = dict(min_size=min_size, max_size=max_size, segments_per_circle=segments_per_circle, face_sizes=face_sizes, edge_sizes=edge_sizes, size_field=size_field)
+    local = {k: v for k, v in local.items() if v is not None}
+    for name in ("face_sizes", "edge_sizes"):
+        if name in local and not isinstance(local[name], Mapping):
+            raise OptionError(f"{name} must map {'faces (index or name)' if name == 'face_sizes' else 'edge indices'} to sizes, got {type(local[name]).__name__}")
+    LocalSizes(
+        min_size=min_size, max_size=max_size, segments_per_circle=16 if segments_per_circle is None else segments_per_circle,
+        faces=dict(face_sizes or {}), edges=dict(edge_sizes or {}), field=size_field,
+    )
+    return local
 
 
 def _check_fragment(fragment: Any) -> None:
@@ -430,20 +461,42 @@ def mesh_shape(
     max_quads: int | None = MAX_QUADS,
     on_error: OnError = "raise",
     fragment: bool = False,
+    min_size: float | None = None,
+    max_size: float | None = None,
+    segments_per_circle: float | None = None,
+    face_sizes: Mapping[int | str, float] | None = None,
+    edge_sizes: Mapping[int, float] | None = None,
+    size_field: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> QuadMesh:
-    """All-quad surface mesh of a CadQuery Workplane/Shape, a build123d shape or a TopoDS_Shape.
+    """All-quad surface mesh of a CadQuery Workplane/Shape/Assembly, a build123d shape or a
+    TopoDS_Shape; the object's names (build123d ``label``s, an Assembly's part and
+    ``addSubshape`` names: :func:`occ_bridge.load_shape_named`) go into ``face_names`` and
+    ``body_names``.
 
     ``progress=True`` shows a tqdm bar; a callable is called as ``progress(done, total)``;
     ``fragment=True`` first cuts touching and overlapping bodies along one another in the CAD
     kernel (:func:`occ_bridge.fragment`, Gmsh's ``BooleanFragments``), so that a face two bodies
-    share is meshed once, with shared nodes; without it such an interface is meshed once per
-    body and ``info["coincident_nodes"]`` counts the nodes left apart on it. ``decompose``,
-    ``max_quads``, ``on_error`` and the rest as in :func:`mesh_model`.
+    share is meshed once, with shared nodes (the names carried onto the pieces); without it
+    such an interface is meshed once per body and ``info["coincident_nodes"]`` counts the
+    nodes left apart on it. ``decompose``, ``max_quads``, ``on_error`` and the rest as in
+    :func:`mesh_model`.
+
+    Local sizes (Gmsh's ``MeshSizeMin``/``MeshSizeMax``/``MeshSizeFromCurvature`` and its
+    fields): ``min_size`` and ``max_size`` bound the size everywhere; ``segments_per_circle``
+    (default 16) sets the curvature rule; ``face_sizes`` maps a face index, or a name of faces
+    or bodies from the CAD (:attr:`QuadMesh.face_names`), to the size on its edges;
+    ``edge_sizes`` maps an edge index to its size; ``size_field`` is a vectorised
+    ``h(xyz) -> sizes`` (``(N, 3)`` in, ``(N,)`` out; ready ones in :mod:`dmsh_cad.fields`).
+    The most specific wins (edge, then face, then field, then ``size``), sizes spread from the
+    edges with the growth rule, and every block keeps an even node count
+    (:class:`dmsh_cad.sizing.LocalSizes`).
 
     Raises:
         OptionError: ``size`` not a number > 0, ``workers`` not a whole number >= 1, an
             unknown ``on_error`` or ``decompose``, or a size that would make more than
-            ``max_quads`` quads.
+            ``max_quads`` quads; a local size that is not a positive number, a face, edge
+            or name the model does not have, a size field that fails or returns other than
+            one positive size per point.
         DependencyMissing: ``decompose="agent"`` without the hole agent's weights.
     """
     _check_size_and_workers(size, workers)
@@ -451,7 +504,8 @@ def mesh_shape(
     check_on_error(on_error)
     _check_fragment(fragment)
     _check_decompose(decompose)
-    return _load_and_mesh(lambda: ob.load_shape(obj), progress, fragment, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error)
+    local = _check_local(min_size, max_size, segments_per_circle, face_sizes, edge_sizes, size_field)
+    return _load_and_mesh(lambda: ob.load_shape_named(obj), progress, fragment, local, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error)
 
 
 def mesh_step(
@@ -466,18 +520,26 @@ def mesh_step(
     max_quads: int | None = MAX_QUADS,
     on_error: OnError = "raise",
     fragment: bool = False,
+    min_size: float | None = None,
+    max_size: float | None = None,
+    segments_per_circle: float | None = None,
+    face_sizes: Mapping[int | str, float] | None = None,
+    edge_sizes: Mapping[int, float] | None = None,
+    size_field: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> QuadMesh:
     """All-quad surface mesh of every face of a STEP file.
 
     Returns a :class:`QuadMesh` with ``face_ids`` (the CAD face of each quad, in
-    ``TopExp.MapShapes`` order) and ``info`` (per block: face, how it was made, method,
-    quads, quality, time; per stage timings). ``fragment`` as in :func:`mesh_shape`, the other
-    options as in :func:`mesh_model`.
+    ``TopExp.MapShapes`` order), ``face_names`` and ``body_names`` (the file's names of faces
+    and of solids, read through XCAF: :func:`occ_bridge.load_step_named`) and ``info`` (per
+    block: face, how it was made, method, quads, quality, time; per stage timings).
+    ``fragment`` and the local sizes as in :func:`mesh_shape`, the other options as in
+    :func:`mesh_model`.
 
     Raises:
         OptionError: ``path`` not a path, ``size`` not a number > 0, ``workers`` not a whole
             number >= 1, an unknown ``on_error`` or ``decompose``, or a size that would make
-            more than ``max_quads`` quads.
+            more than ``max_quads`` quads; a bad local size (as :func:`mesh_shape`).
         DependencyMissing: ``decompose="agent"`` without the hole agent's weights.
         GeometryError: ``path`` missing, a folder, or not a STEP file.
         OSError: ``path`` cannot be read.
@@ -489,6 +551,7 @@ def mesh_step(
     check_on_error(on_error)
     _check_fragment(fragment)
     _check_decompose(decompose)
+    local = _check_local(min_size, max_size, segments_per_circle, face_sizes, edge_sizes, size_field)
     if Path(path).is_dir():
         raise GeometryError(f"{path} is a folder, not a STEP file")
-    return _load_and_mesh(lambda: ob.load_step(path), progress, fragment, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error)
+    return _load_and_mesh(lambda: ob.load_step_named(path), progress, fragment, local, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error)

@@ -21,7 +21,7 @@ import numpy as np
 from .errors import DependencyMissing, DisplayMissing, OptionError
 from .mesh import QuadMesh
 
-__all__ = ["to_pyvista", "show", "window_unavailable", "SCREENSHOT_SUFFIXES"]
+__all__ = ["to_pyvista", "show", "histogram", "worst_quads", "png_bytes", "window_unavailable", "SCREENSHOT_SUFFIXES"]
 
 #: screenshot suffix -> Pillow format
 SCREENSHOT_SUFFIXES = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".bmp": "BMP", ".tif": "TIFF", ".tiff": "TIFF"}
@@ -110,6 +110,64 @@ def to_pyvista(mesh: QuadMesh):
     return poly
 
 
+def worst_quads(mesh: QuadMesh, n: int) -> np.ndarray:
+    """Indices of the ``n`` quads of lowest scaled Jacobian, worst first (ties by index)."""
+    if n < 1:
+        raise OptionError(f"the number of worst quads must be 1 or more, got {n}")
+    sj = mesh.scaled_jacobian()
+    return np.argsort(sj, kind="stable")[: min(n, len(sj))]
+
+
+def worst_bounds(mesh: QuadMesh, quads: np.ndarray, margin: float = 2.0) -> tuple[float, ...]:
+    """``(xmin, xmax, ymin, ymax, zmin, zmax)``: the box around ``quads`` grown by ``margin``
+    times its own size on each side (at least by their longest edge), for the camera."""
+    pts = np.asarray(mesh.points)[mesh.quads[quads]].reshape(-1, 3)
+    lo, hi = pts.min(0), pts.max(0)
+    edge = np.linalg.norm(pts.reshape(-1, 4, 3) - np.roll(pts.reshape(-1, 4, 3), 1, axis=1), axis=2).max()
+    pad = np.maximum(margin * (hi - lo), edge)
+    lo, hi = lo - pad, hi + pad
+    return tuple(float(v) for pair in zip(lo, hi) for v in pair)
+
+
+def histogram(mesh: QuadMesh, target: str | os.PathLike, bins: int = 40) -> None:
+    """Write a PNG histogram of the quads' scaled Jacobian to ``target`` (whole or not at all):
+    counts on a log scale (the few bad quads are what matters), the minimum and the mean
+    marked, the quad count and the irregular share in the title. Needs no display."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    target = Path(target)
+    if target.suffix.lower() != ".png":
+        raise OptionError(f"a histogram is a .png, got {target.name!r}")
+    q = mesh.quality()
+    sj = mesh.scaled_jacobian()
+    fig = Figure(figsize=(7, 4), dpi=100)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    ax.hist(sj, bins=np.linspace(min(0.0, float(sj.min())), 1.0, bins + 1), color="#3b6ea5", edgecolor="white", linewidth=0.4)
+    ax.set_yscale("log")
+    ax.axvline(q["min"], color="#c0392b", linestyle="--", label=f"min {q['min']:.3f}")
+    ax.axvline(q["mean"], color="#27ae60", linestyle="-", label=f"mean {q['mean']:.3f}")
+    ax.set_xlabel("scaled Jacobian")
+    ax.set_ylabel("quads")
+    ax.set_title(f"{q['quads']} quads, irregular share {q['irregular']:.3f}, below 0.3: {100 * q['below_0.3']:.1f}%")
+    ax.legend(loc="upper left")
+    fig.tight_layout()
+    canvas.draw()
+    _save_image(np.asarray(canvas.buffer_rgba())[..., :3].copy(), target)
+
+
+def png_bytes(mesh: QuadMesh, color: str = "quality", window_size: tuple[int, int] = (800, 600)) -> bytes:
+    """An off-screen picture of the mesh as PNG bytes (what a notebook shows for a mesh)."""
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(_render(mesh, color=color, window_size=window_size)).save(buf, format="PNG")
+    return buf.getvalue()
+
+
 def _save_image(image: np.ndarray, target: Path) -> None:
     """Write an ``(h, w, 3) uint8`` image to ``target`` through a temporary file beside it."""
     from PIL import Image
@@ -135,14 +193,16 @@ def show(
     color: str = "quality",
     screenshot: str | os.PathLike | None = None,
     title: str = "dmsh_cad",
+    worst: int | None = None,
 ) -> None:
     """Open a window showing the quads with edges (blocks until it is closed), or render
     off-screen to ``screenshot`` (a ``.png``, ``.jpg``, ``.bmp`` or ``.tif``, written whole or
-    not at all).
+    not at all). With ``worst``, the ``worst`` quads of lowest scaled Jacobian are drawn in red
+    with thick edges and the camera frames them (:func:`worst_bounds`).
 
     Raises:
         DisplayMissing: a window is asked for and there is no display.
-        OptionError: a screenshot suffix not in :data:`SCREENSHOT_SUFFIXES`.
+        OptionError: a screenshot suffix not in :data:`SCREENSHOT_SUFFIXES`, ``worst`` below 1.
     """
     off = screenshot is not None
     if off and Path(screenshot).suffix.lower() not in SCREENSHOT_SUFFIXES:
@@ -150,27 +210,46 @@ def show(
             f"cannot write a screenshot to {Path(screenshot).name!r}: use "
             + ", ".join(SCREENSHOT_SUFFIXES)
         )
+    if worst is not None and worst < 1:
+        raise OptionError(f"worst must be 1 or more, got {worst}")
     if not off and (reason := window_unavailable()):
         raise DisplayMissing(f"{reason}: pass screenshot= to render off-screen")
+    if off:
+        _save_image(_render(mesh, color=color, title=title, worst=worst), Path(screenshot))
+        return
+    plotter = _plotter(mesh, off_screen=False, color=color, title=title, worst=worst)
+    plotter.show(title=title)
+
+
+def _render(mesh: QuadMesh, *, color: str = "quality", title: str = "dmsh_cad", worst: int | None = None, window_size=(1200, 900)) -> np.ndarray:
+    """The picture :func:`show` draws, rendered off-screen: ``(h, w, 3) uint8``."""
+    plotter = _plotter(mesh, off_screen=True, color=color, title=title, worst=worst, window_size=window_size)
+    try:
+        return np.asarray(plotter.screenshot(None, return_img=True))
+    finally:
+        plotter.close()
+
+
+def _plotter(mesh: QuadMesh, *, off_screen: bool, color: str, title: str, worst: int | None, window_size=(1200, 900)):
     pv = _pv()
     poly = to_pyvista(mesh)
-    with _render_window_class(off):
-        plotter = pv.Plotter(off_screen=off, window_size=(1200, 900), title=title)
+    with _render_window_class(off_screen):
+        plotter = pv.Plotter(off_screen=off_screen, window_size=window_size, title=title)
     if color == "face":
         plotter.add_mesh(poly, scalars="face_id", show_edges=True, cmap="tab20", show_scalar_bar=False)
     else:
         plotter.add_mesh(poly, scalars="scaled_jacobian", show_edges=True, cmap="viridis", clim=(0, 1), scalar_bar_args={"title": "scaled Jacobian"})
     q = mesh.quality()
-    plotter.add_text(f"{q['quads']} quads   min SJ {q['min']:.3f}   mean {q['mean']:.3f}", font_size=10)
+    text = f"{q['quads']} quads   min SJ {q['min']:.3f}   mean {q['mean']:.3f}"
     if mesh.is_planar:
         plotter.view_xy()
     else:
         plotter.view_isometric()
-    if off:
-        try:
-            image = plotter.screenshot(None, return_img=True)
-        finally:
-            plotter.close()
-        _save_image(np.asarray(image), Path(screenshot))
-    else:
-        plotter.show(title=title)
+    if worst is not None:
+        bad = worst_quads(mesh, worst)
+        plotter.add_mesh(poly.extract_cells(bad), color="red", show_edges=True, edge_color="darkred", line_width=4)
+        plotter.reset_camera(bounds=worst_bounds(mesh, bad))
+        sj = poly.cell_data["scaled_jacobian"]
+        text += f"\n{len(bad)} worst: " + ", ".join(f"{sj[i]:.3f}" for i in bad[:8]) + (" ..." if len(bad) > 8 else "")
+    plotter.add_text(text, font_size=10)
+    return plotter

@@ -4,6 +4,14 @@ It hands back plain numpy dataclasses (:mod:`occ_bridge.model`); OCP is imported
 the functions, so importing this package is cheap.
 """
 
+from ._load import (
+    fragment,
+    fragment_named,
+    load_shape,
+    load_shape_named,
+    load_step,
+    load_step_named,
+)
 from ._occ import (
     OccError,
     cast_to_face,
@@ -11,16 +19,14 @@ from ._occ import (
     extract_model,
     face_mean_normal,
     face_uv_loops,
-    fragment,
     lift_to_face,
-    load_shape,
-    load_step,
     sample_edge,
+    sample_face,
     surface_metric,
     surface_normals,
     uv_to_xyz,
 )
-from .model import BRepModel, EdgeData, FaceData
+from .model import BRepModel, EdgeData, FaceData, NamedShape, ShapeNames
 
 __all__ = [
     "OccError",
@@ -33,10 +39,16 @@ __all__ = [
     "face_mean_normal",
     "face_uv_loops",
     "fragment",
+    "fragment_named",
     "lift_to_face",
     "load_shape",
+    "load_shape_named",
     "load_step",
+    "load_step_named",
+    "NamedShape",
+    "ShapeNames",
     "sample_edge",
+    "sample_face",
     "surface_metric",
     "surface_normals",
     "uv_to_xyz",

@@ -1,4 +1,5 @@
-"""Everything that touches OCP: loading, topology walk, sampling, UV evaluation.
+"""The topology walk, sampling and UV evaluation (loading is :mod:`occ_bridge._load`, names
+:mod:`occ_bridge._names`).
 
 The rest of the project sees only :mod:`occ_bridge.model` dataclasses and numpy arrays.
 UV convention, once for the whole project: ``uv`` are the native surface parameters of the
@@ -8,20 +9,12 @@ normal is ``Su x Sv`` and :attr:`FaceData.reversed` says when the outward normal
 
 from __future__ import annotations
 
-import os
-from os import PathLike
-from pathlib import Path
-from typing import Any
-
 import numpy as np
 
-from .model import BRepModel, EdgeData, FaceData
+from .model import BRepModel, EdgeData, FaceData, ShapeNames
 
 __all__ = [
     "OccError",
-    "load_step",
-    "load_shape",
-    "fragment",
     "extract_model",
     "sample_edge",
     "face_uv_loops",
@@ -52,179 +45,6 @@ _SURF = {
 }
 
 
-def load_step(path: str | PathLike, *, isolated: bool = True):
-    """Read a STEP file into one ``TopoDS_Shape`` (all roots, as a compound when several).
-
-    A damaged file can crash the kernel's reader outright (a segmentation fault in the
-    transfer of a file with missing or garbled entities). With ``isolated`` (the default, where
-    the system can fork) the file is read and transferred in a forked child, which hands the
-    shape back in OCC's exact binary format (``BinTools``; a few milliseconds even for large
-    parts), so such a crash becomes an :class:`OccError` here, not the death of the caller.
-
-    Raises:
-        OccError: no such file, not STEP, unreadable, no shape in it, or the reader crashed.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise OccError(f"no such file: {path}")
-    with open(path, "rb") as fh:
-        head = fh.read(64)
-    if b"ISO-10303-21" not in head:
-        raise OccError(f"{path.name} is not a STEP file (no ISO-10303-21 header)")
-    if isolated and hasattr(os, "fork"):
-        return _read_step_isolated(path)
-    return _read_step(path)
-
-
-def _read_step(path: Path):
-    from OCP.IFSelect import IFSelect_RetDone
-    from OCP.STEPControl import STEPControl_Reader
-
-    reader = STEPControl_Reader()
-    if reader.ReadFile(str(path)) != IFSelect_RetDone:
-        raise OccError(f"cannot read {path.name} as STEP")
-    reader.TransferRoots()
-    shape = reader.OneShape()
-    if shape is None or shape.IsNull():
-        raise OccError(f"{path.name} holds no shape")
-    return shape
-
-
-def _read_step_to(path: str, out: str) -> None:
-    """The forked child's work: read ``path``, write the shape to ``out`` (BinTools) or the
-    reason it cannot to ``out + ".error"``; never a traceback (the parent says what happened)."""
-    code = 0
-    try:
-        # the reader's own messages (shape fixes that failed, in colour) go to stdout: the
-        # parent reports what matters in one line
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, 1)
-        from OCP.BinTools import BinTools
-
-        if not BinTools.Write_s(_read_step(Path(path)), out + ".part"):
-            raise OccError(f"cannot hand the shape of {Path(path).name} back from the reader")
-        os.replace(out + ".part", out)
-    except BaseException as exc:  # noqa: BLE001 - reported to the parent, which raises it
-        code = 130 if isinstance(exc, KeyboardInterrupt) else 1
-        try:
-            Path(out + ".error").write_text(str(exc) if isinstance(exc, OccError) else f"{type(exc).__name__}: {exc}")
-        except OSError:
-            pass
-    finally:
-        os._exit(code)  # nothing of the parent's (atexit, pools, buffers) runs in the child
-
-
-def _read_step_isolated(path: Path):
-    import multiprocessing
-    import signal
-    import tempfile
-
-    from OCP.BinTools import BinTools
-    from OCP.TopoDS import TopoDS_Shape
-
-    with tempfile.TemporaryDirectory(prefix="dmsh_cad-step.") as folder:
-        out = os.path.join(folder, "shape.bin")
-        child = multiprocessing.get_context("fork").Process(
-            target=_read_step_to, args=(str(path), out), daemon=True
-        )
-        child.start()
-        try:
-            child.join()
-        finally:
-            if child.is_alive():  # interrupted while it reads: it goes with us
-                child.kill()
-                child.join()
-        if child.exitcode == 130:
-            raise KeyboardInterrupt
-        if os.path.exists(out + ".error"):
-            raise OccError(Path(out + ".error").read_text())
-        if child.exitcode != 0 or not os.path.exists(out):
-            code = child.exitcode
-            how = f"signal {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit code {code}"
-            raise OccError(f"the CAD kernel crashed reading {path.name} ({how}): the file is damaged")
-        shape = TopoDS_Shape()
-        BinTools.Read_s(shape, out)
-    if shape.IsNull():
-        raise OccError(f"{path.name} holds no shape")
-    return shape
-
-
-def load_shape(obj: Any):
-    """A ``TopoDS_Shape`` from a TopoDS shape, a CadQuery Workplane/Shape or a build123d shape."""
-    from OCP.TopoDS import TopoDS_Shape
-
-    if isinstance(obj, TopoDS_Shape):
-        shape = obj
-    elif hasattr(obj, "wrapped") and isinstance(obj.wrapped, TopoDS_Shape):  # cq / build123d
-        shape = obj.wrapped
-    elif hasattr(obj, "vals") and hasattr(obj, "toOCC"):  # cq.Workplane
-        vals = [v for v in obj.vals() if hasattr(v, "wrapped")]
-        if not vals:
-            raise OccError("the Workplane holds no shape")
-        if len(vals) == 1:
-            shape = vals[0].wrapped
-        else:
-            import cadquery as cq
-
-            shape = cq.Compound.makeCompound(vals).wrapped
-    elif hasattr(obj, "part") and hasattr(obj.part, "wrapped"):  # build123d BuildPart
-        shape = obj.part.wrapped
-    else:
-        raise OccError(f"cannot mesh an object of type {type(obj).__name__}")
-    if shape is None or shape.IsNull():
-        raise OccError("the shape is empty")
-    return shape
-
-
-def _bodies(shape) -> list:
-    """The pieces of ``shape`` a Boolean fragment works on: its solids, the shells that belong
-    to no solid and the faces that belong to no shell."""
-    from OCP.TopAbs import TopAbs_FACE, TopAbs_SHELL, TopAbs_SOLID
-    from OCP.TopExp import TopExp_Explorer
-
-    pieces = []
-    for kind, above in ((TopAbs_SOLID, None), (TopAbs_SHELL, TopAbs_SOLID), (TopAbs_FACE, TopAbs_SHELL)):
-        ex = TopExp_Explorer(shape, kind) if above is None else TopExp_Explorer(shape, kind, above)
-        while ex.More():
-            pieces.append(ex.Current())
-            ex.Next()
-    return pieces
-
-
-def fragment(shape, tolerance: float = 0.0):
-    """Touching and overlapping bodies of ``shape`` cut along one another by the kernel's
-    general fuse (``BRepAlgoAPI_BuilderAlgo``, what Gmsh's ``BooleanFragments`` does): a face
-    two solids share comes back as one face of both, so it is meshed once and its nodes are
-    shared. ``tolerance`` > 0 also joins bodies that gap or overlap by up to that distance (the
-    fuzzy option). A shape of one body comes back as it is.
-
-    Raises:
-        OccError: the kernel reports an error in the fuse.
-    """
-    from OCP.BRepAlgoAPI import BRepAlgoAPI_BuilderAlgo
-    from OCP.TopTools import TopTools_ListOfShape
-
-    pieces = _bodies(shape)
-    if len(pieces) < 2:
-        return shape
-    args = TopTools_ListOfShape()
-    for piece in pieces:
-        args.Append(piece)
-    fuse = BRepAlgoAPI_BuilderAlgo()
-    fuse.SetArguments(args)
-    fuse.SetRunParallel(False)  # the pipeline runs its own workers
-    fuse.SetNonDestructive(True)  # the caller's shape is left as it was
-    if tolerance > 0:
-        fuse.SetFuzzyValue(float(tolerance))
-    fuse.Build()
-    if not fuse.IsDone():
-        raise OccError(f"the fragment of {len(pieces)} bodies failed in the CAD kernel")
-    out = fuse.Shape()
-    if out is None or out.IsNull():
-        raise OccError("the fragment of the bodies is empty")
-    return out
-
-
 def _index_map(shape, kind):
     from OCP.TopExp import TopExp
     from OCP.TopTools import TopTools_IndexedMapOfShape
@@ -234,8 +54,15 @@ def _index_map(shape, kind):
     return m
 
 
-def extract_model(shape, curvature_samples: int = 9) -> BRepModel:
-    """Walk a shape's faces, wires, edges and vertices into a :class:`BRepModel`."""
+def extract_model(shape, curvature_samples: int = 9, names: ShapeNames | None = None) -> BRepModel:
+    """Walk a shape's faces, wires, edges and vertices into a :class:`BRepModel`.
+
+    ``names`` (by face index of this shape, as :func:`occ_bridge.load_step_named` and the
+    other ``*_named`` loaders give them) go into :attr:`BRepModel.names`.
+
+    Raises:
+        OccError: the shape has no faces, or ``names`` refer to faces it does not have.
+    """
     from OCP.Bnd import Bnd_Box
     from OCP.BRep import BRep_Tool
     from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Surface
@@ -261,6 +88,10 @@ def extract_model(shape, curvature_samples: int = 9) -> BRepModel:
     vmap = _index_map(shape, TopAbs_VERTEX)
     if fmap.Extent() == 0:
         raise OccError("the shape has no faces")
+    names = ShapeNames() if names is None else names
+    named = set(names.faces).union(*names.bodies.values())
+    if named and not (min(named) >= 0 and max(named) < fmap.Extent()):
+        raise OccError(f"names given for faces the shape does not have (it has {fmap.Extent()})")
     verts = np.array(
         [
             (lambda p: (p.X(), p.Y(), p.Z()))(BRep_Tool.Pnt_s(TopoDS.Vertex_s(vmap.FindKey(i))))
@@ -358,6 +189,7 @@ def extract_model(shape, curvature_samples: int = 9) -> BRepModel:
         vertices=verts,
         bbox=np.array([[xmin, ymin, zmin], [xmax, ymax, zmax]]),
         handles={"shape": shape, "faces": face_handles, "edges": edge_handles},
+        names=names,
     )
 
 
@@ -674,3 +506,36 @@ def corner_angles(model: BRepModel, face: int, cusp: float = 1e-3) -> list[tuple
                 continue
             out.append((int(vtx), ang))
     return out
+
+
+def sample_face(model: BRepModel, face: int, spacing: float) -> np.ndarray:
+    """``(k, 3)`` points on a face, no two further than about ``spacing`` from the nearest
+    (for distances to the face): the kernel's triangulation of the face (a chordal deflection
+    of ``spacing / 4``), each triangle filled with a barycentric grid of that spacing.
+
+    Raises:
+        OccError: the kernel gives the face no triangulation.
+    """
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepMesh import BRepMesh_IncrementalMesh
+    from OCP.TopLoc import TopLoc_Location
+
+    ff = model.handles["faces"][face]
+    BRepMesh_IncrementalMesh(ff, float(spacing) / 4.0, False, 0.5, False)
+    loc = TopLoc_Location()
+    tri = BRep_Tool.Triangulation_s(ff, loc)
+    if tri is None:
+        raise OccError(f"the kernel gives face {face} no triangulation")
+    trsf = loc.Transformation()
+    nodes = np.array([(lambda p: (p.X(), p.Y(), p.Z()))(tri.Node(i).Transformed(trsf)) for i in range(1, tri.NbNodes() + 1)])
+    tris = np.array([tri.Triangle(i).Get() for i in range(1, tri.NbTriangles() + 1)], dtype=np.int64) - 1
+    out = [nodes]
+    for a, b, c in nodes[tris] if len(tris) else []:
+        k = int(np.ceil(max(np.linalg.norm(b - a), np.linalg.norm(c - b), np.linalg.norm(a - c)) / spacing))
+        if k < 2:
+            continue
+        i, j = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
+        keep = i + j <= k
+        wi, wj = i[keep] / k, j[keep] / k
+        out.append(a + wi[:, None] * (b - a) + wj[:, None] * (c - a))
+    return np.concatenate(out)

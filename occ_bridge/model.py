@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["EdgeData", "FaceData", "BRepModel"]
+__all__ = ["EdgeData", "FaceData", "ShapeNames", "NamedShape", "BRepModel"]
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,40 @@ class FaceData:
     area: float
 
 
+@dataclass(frozen=True)
+class ShapeNames:
+    """Names the CAD gave to faces and to bodies of a shape, by face index (the
+    ``TopExp.MapShapes`` order of the shape they came with, as in :attr:`BRepModel.faces`).
+
+    Only real names are kept: the placeholders readers and writers put where a name is missing
+    (empty, ``NONE``, a bare shape type like ``SOLID``, ``=>[0:1:1:2]``, ``NAUO1``, ``Open
+    CASCADE STEP translator ...``) are dropped, so a face without a name has no entry here.
+
+    Attributes:
+        faces: face index -> the face's own name.
+        bodies: body name -> its face indices, sorted: a named solid, shell or compound of the
+            CAD (a STEP product, a build123d ``label``, a CadQuery assembly part). Bodies with
+            the same name are one entry; a face may be in several bodies (a fragment's shared
+            face) and in none.
+    """
+
+    faces: dict[int, str] = field(default_factory=dict)
+    bodies: dict[str, tuple[int, ...]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, eq=False)
+class NamedShape:
+    """A loaded shape and the names its CAD gave its faces and bodies.
+
+    Attributes:
+        shape: the ``TopoDS_Shape``.
+        names: by face index of ``shape`` (:class:`ShapeNames`).
+    """
+
+    shape: Any
+    names: ShapeNames = field(default_factory=ShapeNames)
+
+
 @dataclass(frozen=True, eq=False)
 class BRepModel:
     """Faces, edges and vertices of a shape, and the (opaque) handles to evaluate them.
@@ -67,6 +101,8 @@ class BRepModel:
         vertices: ``(V, 3)`` float64 vertex coordinates.
         bbox: ``(2, 3)`` lower and upper corners.
         handles: OCP objects (faces, edges, shape) for :mod:`occ_bridge` functions only.
+        names: names of faces and bodies from the CAD (:class:`ShapeNames`; empty when it
+            gave none).
     """
 
     faces: tuple[FaceData, ...]
@@ -74,6 +110,7 @@ class BRepModel:
     vertices: np.ndarray
     bbox: np.ndarray
     handles: dict[str, Any] = field(repr=False, default_factory=dict)
+    names: ShapeNames = field(default_factory=ShapeNames)
 
     @property
     def diagonal(self) -> float:

@@ -148,7 +148,7 @@ class AgentHoleChooser:
     def __call__(
         self, points, loops, hole: int, size: float, *, used=None, corner=None
     ) -> HoleCut | None:
-        """The cut of hole ``hole`` of the block ``loops`` (a :data:`HoleChooser`)."""
+        """The cut of hole ``hole`` of the block ``loops`` (a :data:`dmsh_cad.decompose.HoleChooser`)."""
         points = np.asarray(points, dtype=np.float64)
         loops = [np.asarray(lp, dtype=np.int64) for lp in loops]
         used_b = np.zeros(len(points), bool) if used is None else np.asarray(used, bool)

@@ -172,7 +172,7 @@ def test_outputs_into_missing_folders_are_made(square, tmp_path, capsys):
     assert cli.main(["mesh", str(square), "--size", "0.25", "-o", str(out), "--report", str(rep)]) == 0
     assert "quads" in capsys.readouterr().out
     assert dmsh_cad.read(out).quality()["quads"] == json.loads(rep.read_text())["quality"]["quads"] > 0
-    assert files(tmp_path) == ["a", "a/b", "a/b/m.vtu", "c", "c/r.json", "square.json"]
+    assert files(tmp_path) == ["a", "a/b", "a/b/m.vtu", "c", "c/r.json", "c/r.png", "square.json"]
 
 
 def test_a_failed_mesh_makes_no_folder_and_no_file(tmp_path, capsys):

@@ -16,6 +16,7 @@ import meshio  # noqa: E402
 
 import dmsh_cad  # noqa: E402
 from dmsh_cad.errors import OptionError  # noqa: E402
+from dmsh_cad.groups import face_groups  # noqa: E402
 from dmsh_cad.io import mesh_entities  # noqa: E402
 
 pytestmark = pytest.mark.occ
@@ -111,12 +112,17 @@ def check_gmsh_opens(mesh: dmsh_cad.QuadMesh, path: Path) -> None:
     seen = gmsh_view(path)
     assert not [m for m in seen["log"] if m.startswith("Error")], seen["log"]
     faces = np.unique(mesh.face_ids)
-    # one physical group per face, named face_<i>, holding that face's entity and its quads
-    assert set(seen["groups"]) == {f"face_{f}" for f in faces}
+    # a physical group per group of faces: face_<i> for a face without a name (its entity, tag
+    # i + 1), one per CAD name of faces and one per named body (tests/dmsh_cad/test_names.py)
+    groups = face_groups(mesh, "gmsh")
+    assert set(seen["groups"]) == {g.name for g in groups}
+    for g in groups:
+        dim, tag, ents = seen["groups"][g.name]
+        assert (dim, sorted(ents)) == (2, [f + 1 for f in g.faces])
+        if g.kind == "face":
+            assert g.name == f"face_{g.faces[0]}" and tag == g.faces[0] + 1
     for f in faces:
-        dim, tag, ents = seen["groups"][f"face_{f}"]
-        assert (dim, ents) == (2, [tag])
-        assert seen["quads"][tag] == int((mesh.face_ids == f).sum())
+        assert seen["quads"][f + 1] == int((mesh.face_ids == f).sum())
     assert sum(seen["quads"].values()) == len(mesh.quads)
     assert seen["entities"][2] == len(faces)
     # every node once, where we put it; the CAD edges and vertices are curves and points
