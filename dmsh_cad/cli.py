@@ -225,7 +225,7 @@ def _local_options(args) -> dict:
     return {k: v for k, v in local.items() if v is not None}
 
 
-def _load(path: Path, size: float | None, method: str, workers: int | None = None, bar=False, executor="process", decompose="auto", max_quads=MAX_QUADS, on_error="raise", fragment=False, local: dict | None = None):
+def _load(path: Path, size: float | None, method: str, workers: int | None = None, bar=False, executor="process", decompose="auto", max_quads=MAX_QUADS, on_error="raise", fragment=False, local: dict | None = None, order: int = 1, serendipity: bool = False):
     from .io import read_domain
     from .planar import mesh_polygon
 
@@ -234,12 +234,14 @@ def _load(path: Path, size: float | None, method: str, workers: int | None = Non
         if local:
             flags = ", ".join("--" + k.replace("_", "-").replace("sizes", "size") for k in local)
             raise OptionError(f"{flags}: local sizes are for STEP input; a .json domain takes --size only")
+        if order != 1:
+            raise OptionError("--order 2 is for STEP input: a .json domain is meshed with 4-node quads")
         outer, holes = read_domain(path)
         return mesh_polygon(outer, holes, size=size, method=method, decompose=decompose, max_quads=max_quads)
     if suffix in STEP_SUFFIXES:
         from .surface import mesh_step
 
-        return mesh_step(path, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=bar, max_quads=max_quads, on_error=on_error, fragment=fragment, **(local or {}))
+        return mesh_step(path, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=bar, max_quads=max_quads, on_error=on_error, fragment=fragment, order=order, serendipity=serendipity, **(local or {}))
     raise GeometryError(
         f"unsupported input {path.name!r}: expected a STEP file (.step, .stp) or a .json 2D domain"
     )
@@ -264,7 +266,7 @@ def _summary(mesh, seconds: float) -> str:
         # touching bodies, each meshed on its own: the interface is not shared
         skipped += f"\n  {apart} coincident nodes left apart (touching bodies?): --fragment shares their interface"
     return (
-        f"{faces}nodes {len(mesh.points)}  quads {q['quads']}  "
+        f"{faces}nodes {len(mesh.points)}  {'quads' if mesh.order == 1 else mesh.cell_type} {q['quads']}  "
         f"scaled Jacobian min {q['min']:.3f} mean {q['mean']:.3f}  {limit}"
         f"below 0.3: {100 * q['below_0.3']:.1f}%  irregular {q['irregular']:.3f}  methods {','.join(methods)}  "
         f"time {seconds:.2f}s" + skipped + stages
@@ -294,7 +296,11 @@ def _cmd_mesh(args) -> int:
                     raise OptionError(f"--report {report} would overwrite the {what} ({mine})")
     max_quads = None if args.max_quads == 0 else args.max_quads
     local = _local_options(args)
-    mesh = _load(path, args.size, args.method, args.workers, bar=sys.stderr.isatty(), executor=args.executor, decompose=args.decompose, max_quads=max_quads, on_error=args.on_error, fragment=args.fragment, local=local)
+    if args.serendipity and args.order != 2:
+        raise OptionError("--serendipity (quad8) needs --order 2")
+    if args.order == 2 and output is not None and output.suffix.lower() in (".obj", ".ply"):
+        raise OptionError(f"-o {output.name}: {output.suffix} holds first-order polygons only; a second-order mesh goes to .msh, .inp, .vtu, .vtk or .xdmf")
+    mesh = _load(path, args.size, args.method, args.workers, bar=sys.stderr.isatty(), executor=args.executor, decompose=args.decompose, max_quads=max_quads, on_error=args.on_error, fragment=args.fragment, local=local, order=args.order, serendipity=args.serendipity)
     mesh.validate()
     seconds = time.perf_counter() - t0
     report_text = ""
@@ -343,6 +349,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--fragment", action="store_true",
         help="cut touching or overlapping bodies along one another first: their interface is meshed once, shared",
     )
+    m.add_argument(
+        "--order", type=int, default=1, choices=[1, 2],
+        help="2: second-order quads (quad9; with --serendipity quad8), every new node on the CAD",
+    )
+    m.add_argument("--serendipity", action="store_true", help="with --order 2: quad8 (no centre node) instead of quad9")
     m.add_argument("--min-size", type=float, default=None, help="smallest edge length anywhere (default: --size / 20)")
     m.add_argument("--max-size", type=float, default=None, help="largest edge length anywhere")
     m.add_argument(

@@ -20,7 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any, Literal, get_args
+from typing import IO, TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -61,7 +61,7 @@ def _to_meshio(mesh: QuadMesh):
     fids = mesh.face_ids
     return meshio.Mesh(
         mesh.points,
-        [("quad", mesh.quads)],
+        [(mesh.cell_type, mesh.elements)],
         cell_data={
             "face_id": [fids],
             "scaled_jacobian": [mesh.scaled_jacobian()],
@@ -122,13 +122,19 @@ def default_file_mode() -> int:
 def write(mesh: QuadMesh, path: str | PathLike, **kwargs: Any) -> None:
     """Write ``mesh`` to ``path``; the suffix picks the format (see :data:`SUFFIXES`).
 
+    Second-order meshes (:attr:`QuadMesh.high_order`) are written as such: quad8 or quad9
+    cells (Gmsh types 16 and 10; VTK's quadratic and biquadratic quads), ``.inp`` elements
+    S8R or S9R5 by default; ``.obj`` and ``.ply`` refuse them (a GeometryError) rather than
+    drop their nodes.
+
     ``.msh`` is Gmsh 4.1 (ASCII): a surface entity (tag i + 1) per CAD face i, the nodes on
     CAD edges and vertices in curve and point entities (see :func:`mesh_entities`), and a
     physical group per group of faces (:mod:`dmsh_cad.groups`): ``face_<i>`` (tag i + 1) for a
     face without a name, one group for all the faces the CAD gave one name (tag: its lowest
     face + 1), and one per named body (tags after the faces'; its surfaces are in their face
     group too); it takes no options. ``.inp`` is an Abaqus / CalculiX mesh: shell elements
-    (``element=``, one of :data:`InpElement`, default ``"S4"``), coordinates as ``%.9e``, an
+    (``element=``, one of :data:`InpElement` that fits the mesh's elements, default ``"S4"``,
+    ``"S8R"`` for quad8, ``"S9R5"`` for quad9), coordinates as ``%.9e``, an
     ``*ELSET`` and an ``*NSET`` per group of faces, named as in the .msh but spelt as Abaqus
     names are. ``.vtu`` has ``face_id`` per quad and, where the CAD named faces or bodies,
     ``name_id`` and the names in its field data (:func:`vtu_names`). Other suffixes go through
@@ -149,13 +155,18 @@ def write(mesh: QuadMesh, path: str | PathLike, **kwargs: Any) -> None:
         )
     own = _WRITERS.get(fmt)
     if own is not None:
-        options = own.check(**kwargs)  # before any file exists
+        options = own.check(mesh, **kwargs)  # before any file exists
 
         def dump(tmp: str) -> None:
             with open(tmp, "w", encoding="ascii", newline="\n") as f:
                 own.write(mesh, f, **options)
 
     else:
+        if fmt in ("obj", "ply") and mesh.order == 2:
+            raise GeometryError(
+                f"cannot write a second-order mesh ({mesh.cell_type}) as {suffix}: it holds first-order "
+                "polygons only; use .msh, .inp, .vtu, .vtk or .xdmf"
+            )
         m = _to_meshio(mesh)
         kwargs.setdefault("file_format", fmt)
         if fmt in ("obj", "ply"):
@@ -249,6 +260,7 @@ def mesh_entities(mesh: QuadMesh) -> MeshEntities:
     corner = {v for v, es in at.items() if len(es) != 2 or sig[es[0]] != sig[es[1]]}
 
     point_of: dict[int, int] = {}
+    edge_curve = np.full(len(edges), -1, dtype=np.int64)
     curve_nodes: list[np.ndarray] = []
     curve_faces: list[tuple[int, ...]] = []
     seen: set[int] = set()
@@ -259,6 +271,7 @@ def mesh_entities(mesh: QuadMesh) -> MeshEntities:
         chain, v = [start], start
         while True:
             seen.add(e)
+            edge_curve[e] = len(curve_nodes)
             a, b = edges[e].tolist()
             v = b if a == v else a
             chain.append(v)
@@ -285,6 +298,14 @@ def mesh_entities(mesh: QuadMesh) -> MeshEntities:
     for c, chain in enumerate(curve_nodes):
         node_dim[chain[1:-1]] = 1
         node_entity[chain[1:-1]] = c
+    if mesh.high_order is not None:  # a mid-edge node is on its edge's curve or inside its face
+        mids = mesh.high_order[:, :4].reshape(-1)
+        node_entity[mids] = half_face
+        ec = edge_curve[inv]
+        node_dim[mids[ec >= 0]] = 1
+        node_entity[mids[ec >= 0]] = ec[ec >= 0]
+        if mesh.high_order.shape[1] == 5:
+            node_entity[mesh.high_order[:, 4]] = fids
     point_nodes = np.array(sorted(point_of, key=point_of.get), dtype=np.int64)
     node_dim[point_nodes] = 0
     node_entity[point_nodes] = np.arange(len(point_nodes))
@@ -297,10 +318,6 @@ def mesh_entities(mesh: QuadMesh) -> MeshEntities:
 # -- the writers of this module ---------------------------------------------------------------
 def _bbox(xyz: np.ndarray) -> str:
     return " ".join(f"{v:.16g}" for v in (*xyz.min(axis=0), *xyz.max(axis=0)))
-
-
-def _no_options() -> dict[str, Any]:
-    return {}
 
 
 def msh_physical_tags(groups: list[FaceGroup]) -> list[int]:
@@ -345,7 +362,7 @@ def _write_msh41(mesh: QuadMesh, f: IO[str]) -> None:
         f.write(f"{c + 1} {_bbox(pts[chain])} 0 2 {a} {-b}\n")
     for fc in faces:
         bc, ph = bounding[int(fc)], physical[int(fc)]
-        used = np.unique(quads[fids == fc])
+        used = np.unique(mesh.elements[fids == fc])
         words = [f"{fc + 1} {_bbox(pts[used])}", str(len(ph)), *map(str, ph), str(len(bc)), *map(str, bc)]
         f.write(" ".join(words) + "\n")
     f.write("$EndEntities\n")
@@ -365,23 +382,41 @@ def _write_msh41(mesh: QuadMesh, f: IO[str]) -> None:
 
     f.write(f"$Elements\n{len(faces)} {len(quads)} 1 {len(quads)}\n")
     tags = np.arange(1, len(quads) + 1)
+    elements = mesh.elements
+    etype = _MSH_TYPES[mesh.cell_type]
     for fc in faces:
         sel = fids == fc
-        f.write(f"2 {fc + 1} 3 {int(sel.sum())}\n")  # 3: the 4-node quadrangle
-        np.savetxt(f, np.column_stack([tags[sel], quads[sel] + 1]), fmt="%d")
+        f.write(f"2 {fc + 1} {etype} {int(sel.sum())}\n")
+        np.savetxt(f, np.column_stack([tags[sel], elements[sel] + 1]), fmt="%d")
     f.write("$EndElements\n")
 
 
-#: the 4-node elements the .inp writer offers: shells (S4 full, S4R reduced integration) and
-#: membranes (M3D4 in Abaqus, SFM3D4 a surface element with no stiffness of its own)
-InpElement = Literal["S4", "S4R", "M3D4", "SFM3D4"]
+#: the elements the .inp writer offers: for 4-node quads shells (S4 full, S4R reduced
+#: integration) and membranes (M3D4 in Abaqus, SFM3D4 a surface element with no stiffness of
+#: its own); for quad8 S8R (the default), S8, M3D8, M3D8R, SFM3D8; for quad9 S9R5 (the
+#: default), M3D9, M3D9R. CalculiX has S4, S4R, S8 and S8R, no 9-node shell.
+InpElement = Literal["S4", "S4R", "M3D4", "SFM3D4", "S8R", "S8", "M3D8", "M3D8R", "SFM3D8", "S9R5", "M3D9", "M3D9R"]
+INP_ELEMENTS = {
+    "quad": ("S4", "S4R", "M3D4", "SFM3D4"),
+    "quad8": ("S8R", "S8", "M3D8", "M3D8R", "SFM3D8"),
+    "quad9": ("S9R5", "M3D9", "M3D9R"),
+}
+#: Gmsh's element type of each cell type
+_MSH_TYPES = {"quad": 3, "quad8": 16, "quad9": 10}
 _SET_ROW = 10  # ids per set line: within CalculiX's 132 characters for 9-digit ids
 
 
-def _inp_options(element: str = "S4") -> dict[str, Any]:
-    if element not in get_args(InpElement):
+def _msh_options(mesh: QuadMesh) -> dict[str, Any]:
+    return {}
+
+
+def _inp_options(mesh: QuadMesh, element: str | None = None) -> dict[str, Any]:
+    offered = INP_ELEMENTS[mesh.cell_type]
+    if element is None:
+        return {"element": offered[0]}
+    if element not in offered:
         raise OptionError(
-            f"element must be one of {', '.join(get_args(InpElement))} for .inp, got {element!r}"
+            f"element must be one of {', '.join(offered)} for .inp of {mesh.cell_type} elements, got {element!r}"
         )
     return {"element": element}
 
@@ -393,7 +428,7 @@ def _write_ids(f: IO[str], ids: np.ndarray) -> None:
 
 def _write_inp(mesh: QuadMesh, f: IO[str], element: str = "S4") -> None:
     """Abaqus / CalculiX input: nodes, elements, a set per group of faces (see :func:`write`)."""
-    pts, quads, fids = mesh.points, mesh.quads, mesh.face_ids
+    pts, quads, fids = mesh.points, mesh.elements, mesh.face_ids
     named = ""
     if mesh.face_names or mesh.body_names:
         named = ", or the CAD's name of the face, and one per named body"
@@ -426,13 +461,14 @@ class _Writer:
 
 #: meshio format name -> writer of this module (the rest go through meshio)
 _WRITERS: dict[str, _Writer] = {
-    "gmsh": _Writer(_no_options, _write_msh41),
+    "gmsh": _Writer(_msh_options, _write_msh41),
     "abaqus": _Writer(_inp_options, _write_inp),
 }
 
 
 def read(path: str | PathLike) -> QuadMesh:
-    """Read a quad mesh written by :func:`write` (or any meshio file holding quads)."""
+    """Read a quad mesh written by :func:`write` (or any meshio file holding quads, quad8 or
+    quad9 cells: the last two as a second-order mesh)."""
     import meshio
 
     from .mesh import QuadMesh
@@ -444,9 +480,13 @@ def read(path: str | PathLike) -> QuadMesh:
         m = meshio.read(path)
     except Exception as exc:  # meshio raises many kinds
         raise GeometryError(f"cannot read {path.name}: {exc}") from exc
-    blocks = [c for c in m.cells if c.type == "quad"]
-    if not blocks:
+    kinds = [t for t in ("quad9", "quad8", "quad") if any(c.type == t for c in m.cells)]
+    if not kinds:
         raise GeometryError(f"{path.name} holds no quads")
+    if len(kinds) > 1:
+        raise GeometryError(f"{path.name} mixes {' and '.join(kinds)} elements: a QuadMesh has one kind")
+    kind = kinds[0]
+    blocks = [c for c in m.cells if c.type == kind]
     quads = np.concatenate([c.data for c in blocks])
     points = m.points
     try:
@@ -460,7 +500,7 @@ def read(path: str | PathLike) -> QuadMesh:
         quads = tags[quads]
 
     def quad_data(key: str) -> np.ndarray:
-        return np.concatenate([d for c, d in zip(m.cells, m.cell_data[key]) if c.type == "quad"])
+        return np.concatenate([d for c, d in zip(m.cells, m.cell_data[key]) if c.type == kind])
 
     fids = None
     if "face_id" in m.cell_data:
@@ -473,7 +513,8 @@ def read(path: str | PathLike) -> QuadMesh:
     if fids is not None and "name_id" in m.cell_data:  # a .vtu of ours with names
         face_names, body_names = _names_from_field_data(fids, quad_data("name_id"), m.field_data)
     pts = points if points.shape[1] == 3 else np.column_stack([points, np.zeros(len(points))])
-    return QuadMesh(pts, quads, fids, face_names=face_names, body_names=body_names)
+    high = quads[:, 4:] if kind != "quad" else None
+    return QuadMesh(pts, quads[:, :4], fids, face_names=face_names, body_names=body_names, high_order=high)
 
 
 def _names_from_field_data(fids: np.ndarray, name_id: np.ndarray, field: dict[str, np.ndarray]):

@@ -47,6 +47,9 @@ class QuadMesh:
         body_names: each named body of the CAD (a STEP product, a build123d ``label``, a
             CadQuery assembly part) -> the sorted ids of its faces (read-only); bodies with the
             same name are one entry.
+        high_order: optional ``(M, 4)`` (quad8) or ``(M, 5)`` (quad9) node ids of each quad's
+            second-order nodes: ``high_order[:, k]`` in the middle of the edge from corner k to
+            corner k + 1, column 4 the centre (:mod:`dmsh_cad.order2`); None for first order.
     """
 
     points: np.ndarray
@@ -56,6 +59,7 @@ class QuadMesh:
     info: dict[str, Any] = field(default_factory=dict)
     face_names: Mapping[int, str] = field(default_factory=dict)
     body_names: Mapping[str, tuple[int, ...]] = field(default_factory=dict)
+    high_order: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         pts = np.asarray(self.points, dtype=np.float64)
@@ -76,7 +80,13 @@ class QuadMesh:
         nrm = None if self.normals is None else np.asarray(self.normals, dtype=np.float64)
         if nrm is not None and nrm.shape != (len(quads), 4, 3):
             raise MeshingError("normals must be (M, 4, 3): one per quad corner")
-        for name, val in (("points", pts), ("quads", quads), ("face_ids", fids), ("normals", nrm)):
+        high = None if self.high_order is None else np.asarray(self.high_order, dtype=np.int64)
+        if high is not None:
+            if high.ndim != 2 or high.shape[0] != len(quads) or high.shape[1] not in (4, 5):
+                raise MeshingError(f"high_order must be (M, 4) or (M, 5) for {len(quads)} quads, got {high.shape}")
+            if len(high) and (high.min() < 0 or high.max() >= len(pts)):
+                raise MeshingError("high_order refers to nodes that do not exist")
+        for name, val in (("points", pts), ("quads", quads), ("face_ids", fids), ("normals", nrm), ("high_order", high)):
             if val is not None:
                 val.setflags(write=False)
             object.__setattr__(self, name, val)
@@ -106,6 +116,22 @@ class QuadMesh:
         return self.edges[self.edge_use == 1]
 
     @property
+    def order(self) -> int:
+        """1 for 4-node quads, 2 for quad8 and quad9 (:attr:`high_order`)."""
+        return 1 if self.high_order is None else 2
+
+    @property
+    def cell_type(self) -> str:
+        """``"quad"``, ``"quad8"`` or ``"quad9"``: meshio's (and VTK's) name of the elements."""
+        return "quad" if self.high_order is None else f"quad{4 + self.high_order.shape[1]}"
+
+    @property
+    def elements(self) -> np.ndarray:
+        """``(M, 4)``, ``(M, 8)`` or ``(M, 9)`` node ids of each element: the corners, then the
+        second-order nodes (Gmsh's, VTK's and Abaqus's order)."""
+        return self.quads if self.high_order is None else np.hstack([self.quads, self.high_order])
+
+    @property
     def is_planar(self) -> bool:
         return self.normals is None and bool(np.all(self.points[:, 2] == 0))
 
@@ -129,7 +155,12 @@ class QuadMesh:
     # -- quality ----------------------------------------------------------------------------
     def scaled_jacobian(self) -> np.ndarray:
         """``(M,)`` scaled Jacobian of each quad (3D: along the surface normal at each corner;
-        without normals, along each quad's own normal)."""
+        without normals, along each quad's own normal). A second-order quad's is its smallest
+        at the 3 x 3 Gauss points (:func:`dmsh_cad.order2.gauss_scaled_jacobian`)."""
+        if self.high_order is not None:
+            from .order2 import gauss_scaled_jacobian
+
+            return gauss_scaled_jacobian(self.points, self.elements, self.normals)
         if self.normals is not None:
             return scaled_jacobian_3d(self.points, self.quads, self.normals)
         if np.all(self.points[:, 2] == 0):
@@ -156,7 +187,9 @@ class QuadMesh:
         Checks: at least one quad, no repeated node in a quad, every edge in at most two quads
         (exactly two when ``closed``), no inverted quad (scaled Jacobian > 0), and no two
         distinct nodes of one connected piece closer than ``tol`` (default 1e-9 of the
-        bounding-box diagonal; touching bodies of an assembly may share positions).
+        bounding-box diagonal; touching bodies of an assembly may share positions). A
+        second-order mesh: each edge's mid node shared by the quads on both sides and by no
+        other edge (:func:`dmsh_cad.order2.check_high_order`), no fold at a Gauss point.
 
         A mesh made with ``on_error="skip"`` lacks its skipped faces
         (``info["skipped_faces"]``): with ``closed`` the edges along their boundaries
@@ -191,6 +224,10 @@ class QuadMesh:
                     if len(cracks) < len(open_edges) else ""
                 )
                 raise MeshingError(f"{len(cracks)} open edges on a closed shell{why}")
+        if self.high_order is not None:
+            from .order2 import check_high_order
+
+            check_high_order(self)
         sj = self.scaled_jacobian()
         if sj.min() <= 0:
             raise MeshingError(f"{int((sj <= 0).sum())} inverted quads (min scaled Jacobian {sj.min():.3g})")
@@ -232,7 +269,7 @@ class QuadMesh:
         """A copy with coordinates multiplied by ``factor``."""
         return QuadMesh(
             self.points * factor, self.quads, self.face_ids, self.normals, dict(self.info),
-            self.face_names, self.body_names,
+            self.face_names, self.body_names, self.high_order,
         )
 
     def to_pyvista(self):

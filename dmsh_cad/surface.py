@@ -42,6 +42,7 @@ from .lift import keep_better_whole, lift_blocks, lift_fan
 from .limits import MAX_QUADS, check_max_quads, check_quads
 from .mesh import QuadMesh
 from .meshing import PendingBlocks, mesh_blocks
+from .order2 import check_order, elevate
 from .parity import fix_parity
 from .planar import AUTO_ORDER, METHOD_NAMES, METHODS, Method
 from .sampling import EdgeSampling, sample_edges
@@ -229,6 +230,8 @@ def mesh_model(
     max_quads: int | None = MAX_QUADS,
     on_error: OnError = "raise",
     sizes: LocalSizes | None = None,
+    order: int = 1,
+    serendipity: bool = False,
 ) -> QuadMesh:
     """Mesh every face of an extracted model into one conforming all-quad mesh.
 
@@ -260,10 +263,17 @@ def mesh_model(
         sizes: local sizes beyond the global one (:class:`dmsh_cad.sizing.LocalSizes`, made
             from ``mesh_step``'s keywords by :func:`dmsh_cad.sizing.resolve_sizes`); its field
             must be bound to ``model`` already.
+        order: 1 (4-node quads) or 2 (quad9, or quad8 with ``serendipity``): every mid-edge
+            and centre node evaluated on the CAD curve or surface it lies on
+            (:func:`dmsh_cad.order2.elevate`), a mid-edge node shared by the quads on both
+            sides; the quality is then taken at the Gauss points.
+        serendipity: with ``order=2``, quad8 instead of quad9.
 
     A size above the model's bounding-box diagonal is clamped to it
     (``info["size_clamped"]``: the size asked for and the size used).
     """
+    check_order(order, serendipity)
+    elevate_to = order
     order = method_order(method)
     get_executor(executor)
     errors = FaceErrors(on_error)
@@ -323,6 +333,9 @@ def mesh_model(
             pieces.add_block(block, lb, info)
     mesh = assemble(model, sampling, xyz, pieces, size, errors.skipped if errors.skip else None)
     lap("assemble")
+    if elevate_to == 2:
+        mesh = elevate(mesh, model, serendipity=serendipity)
+        lap("order 2")
     mesh.info.update(mesh_info)
     # touching bodies meshed apart (no fragment): their interface nodes coincide, unshared
     mesh.info["coincident_nodes"] = mesh.coincident_nodes()
@@ -467,6 +480,8 @@ def mesh_shape(
     face_sizes: Mapping[int | str, float] | None = None,
     edge_sizes: Mapping[int, float] | None = None,
     size_field: Callable[[np.ndarray], np.ndarray] | None = None,
+    order: int = 1,
+    serendipity: bool = False,
 ) -> QuadMesh:
     """All-quad surface mesh of a CadQuery Workplane/Shape/Assembly, a build123d shape or a
     TopoDS_Shape; the object's names (build123d ``label``s, an Assembly's part and
@@ -491,6 +506,10 @@ def mesh_shape(
     edges with the growth rule, and every block keeps an even node count
     (:class:`dmsh_cad.sizing.LocalSizes`).
 
+    ``order=2`` gives quad9 elements (``serendipity=True``: quad8), each new node on the CAD
+    (:func:`dmsh_cad.order2.elevate`); ``QuadMesh.elements`` holds them, the writers write
+    them (``.msh`` quad8/quad9, ``.inp`` S8R/S9R5, ``.vtu``).
+
     Raises:
         OptionError: ``size`` not a number > 0, ``workers`` not a whole number >= 1, an
             unknown ``on_error`` or ``decompose``, or a size that would make more than
@@ -505,7 +524,8 @@ def mesh_shape(
     _check_fragment(fragment)
     _check_decompose(decompose)
     local = _check_local(min_size, max_size, segments_per_circle, face_sizes, edge_sizes, size_field)
-    return _load_and_mesh(lambda: ob.load_shape_named(obj), progress, fragment, local, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error)
+    check_order(order, serendipity)
+    return _load_and_mesh(lambda: ob.load_shape_named(obj), progress, fragment, local, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error, order=order, serendipity=serendipity)
 
 
 def mesh_step(
@@ -526,6 +546,8 @@ def mesh_step(
     face_sizes: Mapping[int | str, float] | None = None,
     edge_sizes: Mapping[int, float] | None = None,
     size_field: Callable[[np.ndarray], np.ndarray] | None = None,
+    order: int = 1,
+    serendipity: bool = False,
 ) -> QuadMesh:
     """All-quad surface mesh of every face of a STEP file.
 
@@ -552,6 +574,7 @@ def mesh_step(
     _check_fragment(fragment)
     _check_decompose(decompose)
     local = _check_local(min_size, max_size, segments_per_circle, face_sizes, edge_sizes, size_field)
+    check_order(order, serendipity)
     if Path(path).is_dir():
         raise GeometryError(f"{path} is a folder, not a STEP file")
-    return _load_and_mesh(lambda: ob.load_step_named(path), progress, fragment, local, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error)
+    return _load_and_mesh(lambda: ob.load_step_named(path), progress, fragment, local, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error, order=order, serendipity=serendipity)

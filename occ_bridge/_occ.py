@@ -539,3 +539,48 @@ def sample_face(model: BRepModel, face: int, spacing: float) -> np.ndarray:
         wi, wj = i[keep] / k, j[keep] / k
         out.append(a + wi[:, None] * (b - a) + wj[:, None] * (c - a))
     return np.concatenate(out)
+
+
+def project_to_face(model: BRepModel, face: int, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The points of a face's surface nearest to ``(k, 3)`` points: ``(xyz, uv)``, ``(k, 3)``
+    surface points evaluated by OCC at their ``(k, 2)`` parameters (ShapeAnalysis_Surface, which
+    knows periodic surfaces and their seams)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.gp import gp_Pnt
+    from OCP.ShapeAnalysis import ShapeAnalysis_Surface
+
+    cache = model.handles.setdefault("sas", {})
+    if face not in cache:
+        cache[face] = ShapeAnalysis_Surface(BRep_Tool.Surface_s(model.handles["faces"][face]))
+    sas = cache[face]
+    pts = np.asarray(xyz, dtype=float).reshape(-1, 3)
+    uv = np.empty((len(pts), 2))
+    out = np.empty((len(pts), 3))
+    for i, (x, y, z) in enumerate(pts.tolist()):
+        q = sas.ValueOfUV(gp_Pnt(x, y, z), 1e-9)
+        s = sas.Value(q.X(), q.Y())
+        uv[i] = (q.X(), q.Y())
+        out[i] = (s.X(), s.Y(), s.Z())
+    return out, uv
+
+
+def project_to_edge(model: BRepModel, edge: int, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The points of an edge's curve (within its parameter range) nearest to ``(k, 3)`` points:
+    ``(xyz, distance)``, the curve points as OCC computes them (ShapeAnalysis_Curve.Project)."""
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+    from OCP.gp import gp_Pnt
+    from OCP.ShapeAnalysis import ShapeAnalysis_Curve
+
+    cache = model.handles.setdefault("curves", {})
+    if edge not in cache:
+        cache[edge] = BRepAdaptor_Curve(model.handles["edges"][edge])
+    c = cache[edge]
+    sac = ShapeAnalysis_Curve()
+    pts = np.asarray(xyz, dtype=float).reshape(-1, 3)
+    out = np.empty((len(pts), 3))
+    d = np.empty(len(pts))
+    for i, (x, y, z) in enumerate(pts.tolist()):
+        proj = gp_Pnt()
+        d[i] = sac.Project(c, gp_Pnt(x, y, z), 1e-9, proj, 0.0)
+        out[i] = (proj.X(), proj.Y(), proj.Z())
+    return out, d
