@@ -24,7 +24,14 @@ if "-m" in _argv and _argv[_argv.index("-m") + 1 : _argv.index("-m") + 2] == ["d
 
     _signal.signal(_signal.SIGINT, _interrupted_at_start)
 
-from .errors import DependencyMissing, DmshError, GeometryError, MeshingError, OptionError  # noqa: E402
+from .errors import (  # noqa: E402
+    DependencyMissing,
+    DmshError,
+    ExecutorError,
+    GeometryError,
+    MeshingError,
+    OptionError,
+)
 
 _LAZY = {
     "read": "io",
@@ -62,5 +69,6 @@ __all__ = [
     "MeshingError",
     "DependencyMissing",
     "OptionError",
+    "ExecutorError",
 ]
 __version__ = "0.1.0"

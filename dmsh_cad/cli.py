@@ -225,7 +225,7 @@ def _local_options(args) -> dict:
     return {k: v for k, v in local.items() if v is not None}
 
 
-def _load(path: Path, size: float | None, method: str, workers: int | None = None, bar=False, executor="process", decompose="auto", max_quads=MAX_QUADS, on_error="raise", fragment=False, local: dict | None = None, order: int = 1, serendipity: bool = False):
+def _load(path: Path, size: float | None, method: str, workers: int | None = None, bar=False, executor="process", decompose="auto", max_quads=MAX_QUADS, on_error="raise", fragment=False, local: dict | None = None, order: int = 1, serendipity: bool = False, ray_address: str | None = None):
     from .io import read_domain
     from .planar import mesh_polygon
 
@@ -241,7 +241,7 @@ def _load(path: Path, size: float | None, method: str, workers: int | None = Non
     if suffix in STEP_SUFFIXES:
         from .surface import mesh_step
 
-        return mesh_step(path, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=bar, max_quads=max_quads, on_error=on_error, fragment=fragment, order=order, serendipity=serendipity, **(local or {}))
+        return mesh_step(path, size, method=method, workers=workers, executor=executor, decompose=decompose, progress=bar, max_quads=max_quads, on_error=on_error, fragment=fragment, order=order, serendipity=serendipity, ray_address=ray_address, **(local or {}))
     raise GeometryError(
         f"unsupported input {path.name!r}: expected a STEP file (.step, .stp) or a .json 2D domain"
     )
@@ -296,11 +296,13 @@ def _cmd_mesh(args) -> int:
                     raise OptionError(f"--report {report} would overwrite the {what} ({mine})")
     max_quads = None if args.max_quads == 0 else args.max_quads
     local = _local_options(args)
+    if args.ray_address is not None and args.executor != "ray":
+        raise OptionError("--ray-address is for --executor ray")
     if args.serendipity and args.order != 2:
         raise OptionError("--serendipity (quad8) needs --order 2")
     if args.order == 2 and output is not None and output.suffix.lower() in (".obj", ".ply"):
         raise OptionError(f"-o {output.name}: {output.suffix} holds first-order polygons only; a second-order mesh goes to .msh, .inp, .vtu, .vtk or .xdmf")
-    mesh = _load(path, args.size, args.method, args.workers, bar=sys.stderr.isatty(), executor=args.executor, decompose=args.decompose, max_quads=max_quads, on_error=args.on_error, fragment=args.fragment, local=local, order=args.order, serendipity=args.serendipity)
+    mesh = _load(path, args.size, args.method, args.workers, bar=sys.stderr.isatty(), executor=args.executor, decompose=args.decompose, max_quads=max_quads, on_error=args.on_error, fragment=args.fragment, local=local, order=args.order, serendipity=args.serendipity, ray_address=args.ray_address)
     mesh.validate()
     seconds = time.perf_counter() - t0
     report_text = ""
@@ -335,6 +337,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     m.add_argument(
         "--executor", default="process", choices=sorted(EXECUTORS), help="where blocks are meshed"
+    )
+    m.add_argument(
+        "--ray-address", default=None, metavar="ADDRESS",
+        help="with --executor ray: the cluster to join (auto, ray://head:10001); default a local Ray instance",
     )
     m.add_argument(
         "--decompose", default="auto", choices=DECOMPOSE_NAMES,

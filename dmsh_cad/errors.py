@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["DmshError", "GeometryError", "MeshingError", "DependencyMissing", "OptionError", "DisplayMissing"]
+__all__ = ["DmshError", "GeometryError", "MeshingError", "DependencyMissing", "OptionError", "DisplayMissing", "ExecutorError"]
 
 
 class DmshError(Exception):
@@ -27,3 +27,8 @@ class OptionError(DmshError, ValueError):
 
 class DisplayMissing(DmshError, RuntimeError):
     """A window was asked for where there is no display; render off-screen instead."""
+
+
+class ExecutorError(DmshError, RuntimeError):
+    """The executor could not run the work: a Ray cluster that cannot be reached, a worker
+    that died and kept dying after its retries."""

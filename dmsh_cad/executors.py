@@ -2,8 +2,10 @@
 
 An executor is one function ``run(fn, chunks, workers, progress) -> list`` that applies ``fn``
 to every chunk and returns the results in chunk order, calling ``progress(done_chunks)`` after
-each. Every executor gives the same result; they differ only in where the work runs. A later
-issue adds Ray here.
+each. Every executor gives the same result; they differ only in where the work runs:
+``"serial"`` in this process, ``"process"`` a pool of this machine's cores, ``"ray"`` the tasks
+of a Ray cluster (a local instance started on first use, or the cluster of
+:func:`ray_session`'s ``address``; ``pip install "dmsh-cad[ray]"``).
 
 A process pool never outlives its run: an interrupt (``KeyboardInterrupt``) or any other
 exception in the parent kills its workers at once (running chunks are not waited for) before it
@@ -23,11 +25,11 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Literal
 
-from .errors import OptionError
+from .errors import DependencyMissing, ExecutorError, OptionError
 
-__all__ = ["Executor", "EXECUTORS", "get_executor", "run_serial", "run_process", "Pending", "start"]
+__all__ = ["Executor", "EXECUTORS", "get_executor", "run_serial", "run_process", "run_ray", "ray_session", "Pending", "start"]
 
-Executor = Literal["serial", "process"]
+Executor = Literal["serial", "process", "ray"]
 Run = Callable[[Callable[[Any], Any], Sequence[Any], int, Callable[[int], None] | None], list]
 
 
@@ -120,8 +122,102 @@ def run_process(fn, chunks, workers: int = 1, progress=None) -> list:
     return out
 
 
+#: a Ray task whose worker dies (its process killed, its node lost) is run again this many times
+RAY_RETRIES = 3
+#: how often (seconds) a wait on Ray tasks wakes up, so that an interrupt is seen
+RAY_POLL_SECONDS = 0.5
+
+
+def ray_session(address: str | None = None, workers: int | None = None):
+    """The ``ray`` module, connected: to the cluster at ``address`` (``"auto"``, ``"ray://host:10001"``
+    or a head node's ``host:6379``), else a local instance of ``workers`` CPUs (default: all)
+    started once per process and kept for the next mesh. A Ray already initialised by the
+    caller is used as it is.
+
+    Raises:
+        DependencyMissing: Ray is not installed.
+        ExecutorError: the cluster cannot be reached or the local instance does not start.
+    """
+    try:
+        import ray
+    except ImportError:
+        raise DependencyMissing('executor="ray" needs Ray: pip install "dmsh-cad[ray]"') from None
+    if not ray.is_initialized():
+        opts = {"include_dashboard": False, "log_to_driver": False, "ignore_reinit_error": True}
+        try:
+            if address:
+                ray.init(address=address, **opts)
+            else:
+                ray.init(num_cpus=workers, **opts)
+        except Exception as exc:  # ConnectionError, RuntimeError, ValueError: said in one line
+            where = f"the Ray cluster at {address!r}" if address else "a local Ray instance"
+            raise ExecutorError(f"cannot start or reach {where}: {type(exc).__name__}: {exc}") from exc
+    return ray
+
+
+_RAY_REMOTES: dict[Any, Any] = {}
+
+
+def _remote(ray, fn):
+    """``fn`` as a Ray task (made once per function): one CPU, run again on a worker's death."""
+    if fn not in _RAY_REMOTES:
+        _RAY_REMOTES[fn] = ray.remote(num_cpus=1, max_retries=RAY_RETRIES)(fn)
+    return _RAY_REMOTES[fn]
+
+
+def _ray_result(ray, ref):
+    """``ray.get(ref)``: the task's own exception raised as it was, a dead worker (after its
+    retries) or a lost object as an ExecutorError."""
+    from ray import exceptions as rex
+
+    try:
+        return ray.get(ref)
+    except rex.RayTaskError as exc:  # fn raised: raise what it raised
+        cause = exc.as_instanceof_cause()
+        raise (cause.cause if getattr(cause, "cause", None) is not None else cause) from None
+    except (rex.WorkerCrashedError, rex.NodeDiedError, rex.ObjectLostError, rex.RaySystemError) as exc:
+        raise ExecutorError(
+            f"a Ray worker died while meshing and kept dying after {RAY_RETRIES} retries: {type(exc).__name__}"
+        ) from exc
+
+
+def _ray_cancel(ray, refs) -> None:
+    for r in refs:
+        try:
+            ray.cancel(r, force=True)
+        except Exception:  # finished or gone already
+            pass
+
+
+def run_ray(fn, chunks, workers: int = 1, progress=None) -> list:
+    """Chunks as the tasks of a Ray cluster (:func:`ray_session`: the one connected, else a
+    local instance of ``workers`` CPUs), results in chunk order; ``progress`` is told how many
+    have finished as they finish. A task whose worker dies is run again
+    (:data:`RAY_RETRIES` times), then the run fails with an ExecutorError; an exception here
+    (``KeyboardInterrupt`` included) cancels the tasks not finished."""
+    if not chunks:
+        return []
+    ray = ray_session(None, workers)
+    remote = _remote(ray, fn)
+    refs = [remote.remote(c) for c in chunks]
+    slot = {r: k for k, r in enumerate(refs)}
+    out: list = [None] * len(refs)
+    left = list(refs)
+    try:
+        while left:
+            ready, left = ray.wait(left, num_returns=1, timeout=RAY_POLL_SECONDS)
+            for r in ready:
+                out[slot[r]] = _ray_result(ray, r)
+                if progress:
+                    progress(len(refs) - len(left))
+    except BaseException:
+        _ray_cancel(ray, left)
+        raise
+    return out
+
+
 #: executor name -> run function
-EXECUTORS: dict[str, Run] = {"serial": run_serial, "process": run_process}
+EXECUTORS: dict[str, Run] = {"serial": run_serial, "process": run_process, "ray": run_ray}
 
 
 def get_executor(name: str) -> Run:
@@ -138,15 +234,22 @@ class Pending:
     first taken, and a chunk never taken never runs. :meth:`close` stops what is still running
     (the pool as :func:`run_process` stops it on an exception); use it in a ``finally``."""
 
-    def __init__(self, fn, chunks: Sequence[Any], pool: ProcessPoolExecutor | None = None) -> None:
-        self._fn, self._chunks, self._pool = fn, list(chunks), pool
+    def __init__(self, fn, chunks: Sequence[Any], pool: ProcessPoolExecutor | None = None, ray=None) -> None:
+        self._fn, self._chunks, self._pool, self._ray = fn, list(chunks), pool, ray
         self._futures = [pool.submit(fn, c) for c in self._chunks] if pool is not None else None
+        self._refs = [_remote(ray, fn).remote(c) for c in self._chunks] if ray is not None else None
         self._done: dict[int, Any] = {}
 
     def take(self, k: int) -> Any:
         """The result of chunk ``k`` (waiting for it); an exception in it propagates."""
         if k not in self._done:
-            if self._futures is None:
+            if self._refs is not None:
+                try:
+                    self._done[k] = _ray_result(self._ray, self._refs[k])
+                except BaseException:
+                    self.close()
+                    raise
+            elif self._futures is None:
                 self._done[k] = self._fn(self._chunks[k])
             else:
                 try:
@@ -161,6 +264,10 @@ class Pending:
         if self._pool is not None:
             _stop_pool(self._pool)
             self._pool = None
+        if self._refs is not None:
+            _ray_cancel(self._ray, [r for k, r in enumerate(self._refs) if k not in self._done])
+            self._refs = None
+            self._chunks = []
 
 
 def start(name: str, fn, chunks: Sequence[Any], workers: int = 1) -> Pending:
@@ -168,6 +275,8 @@ def start(name: str, fn, chunks: Sequence[Any], workers: int = 1) -> Pending:
     :class:`Pending` (for "process" with two or more workers, a pool of at most one worker per
     chunk; else serial and lazy). OptionError for an unknown executor."""
     get_executor(name)
+    if name == "ray" and chunks:
+        return Pending(fn, chunks, ray=ray_session(None, workers))
     if name != "process" or workers <= 1 or not chunks:
         return Pending(fn, chunks)
     pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks)), initializer=_init_worker, initargs=(os.getpid(),))

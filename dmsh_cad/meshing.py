@@ -60,6 +60,8 @@ def mesh_blocks(
         Per block, in order, ``(xy, quads, info)`` or ``(None, None, {"error": ...})``.
     """
     run = get_executor(executor)
+    if _small(blocks):  # a few small blocks: here, whatever the executor
+        run = get_executor("serial")
     workers = _pool_size(blocks, workers)
     jobs = [block_job(b, order) for b in blocks]
     groups = chunk_order([len(b.points) for b in blocks], workers)
@@ -81,9 +83,11 @@ def _pool_size(blocks: Sequence[Block], workers: int | None) -> int:
     """The workers to mesh ``blocks`` with (default: all cores): one, in this process, for at
     most :data:`SERIAL_MAX_BLOCKS` blocks of at most :data:`SERIAL_MAX_POINTS` points in all."""
     workers = os.cpu_count() or 1 if workers is None else max(1, int(workers))
-    if len(blocks) <= SERIAL_MAX_BLOCKS and sum(len(b.points) for b in blocks) <= SERIAL_MAX_POINTS:
-        return 1
-    return workers
+    return 1 if _small(blocks) else workers
+
+
+def _small(blocks: Sequence[Block]) -> bool:
+    return len(blocks) <= SERIAL_MAX_BLOCKS and sum(len(b.points) for b in blocks) <= SERIAL_MAX_POINTS
 
 
 def chunk_order(sizes: Sequence[int], workers: int) -> list[list[int]]:
@@ -122,7 +126,7 @@ class PendingBlocks:
         self._slot = {k: j for j, k in enumerate(rank)}
         self._order, self._workers, self._executor = tuple(order), workers, executor
         # a few small faces: meshed here, and only those asked for, as mesh_blocks would
-        self._pending = start(executor, mesh_chunk, [[block_job(blocks[k], order)] for k in rank], _pool_size(blocks, workers))
+        self._pending = start("serial" if _small(blocks) else executor, mesh_chunk, [[block_job(blocks[k], order)] for k in rank], _pool_size(blocks, workers))
 
     def results(self, blocks: Sequence[Block]) -> list[PlanarResult]:
         """The planar results of ``blocks``, meshing here any that were not started."""

@@ -28,7 +28,7 @@ import occ_bridge as ob
 
 from .assemble import Pieces, assemble
 from .errors import DmshError, GeometryError, MeshingError, OptionError
-from .executors import get_executor
+from .executors import get_executor, ray_session
 from .faces import FacePlan, plan_face, wrap_occ
 from .layout import (
     DECOMPOSE_NAMES,
@@ -232,6 +232,7 @@ def mesh_model(
     sizes: LocalSizes | None = None,
     order: int = 1,
     serendipity: bool = False,
+    ray_address: str | None = None,
 ) -> QuadMesh:
     """Mesh every face of an extracted model into one conforming all-quad mesh.
 
@@ -240,7 +241,13 @@ def mesh_model(
         size: global target edge length (default: 1/25 of the bounding-box diagonal).
         method: as in :func:`dmsh_cad.mesh_polygon`, per block.
         workers: processes for the per-block meshing (default: all cores; 1 = serial).
-        executor: where the per-block meshing runs (:data:`dmsh_cad.executors.EXECUTORS`).
+        executor: where the per-block meshing runs (:data:`dmsh_cad.executors.EXECUTORS`):
+            ``"process"`` (a pool of ``workers`` processes), ``"serial"`` or ``"ray"`` (the
+            tasks of a Ray cluster: ``ray_address``'s, else a local instance of ``workers``
+            CPUs; :func:`dmsh_cad.executors.ray_session`).
+        ray_address: with ``executor="ray"``, the cluster to join (``"auto"``,
+            ``"ray://head:10001"``); None starts a local instance (or uses the Ray already
+            initialised in this process).
         decompose: ``"auto"`` (the best decomposition available: the geometric one until the
             hole and block agents ship), ``"geometric"`` (hole cuts and reflex splits by the
             geometric choosers, every count from one integer program with submapping;
@@ -275,7 +282,9 @@ def mesh_model(
     check_order(order, serendipity)
     elevate_to = order
     order = method_order(method)
-    get_executor(executor)
+    check_executor(executor, ray_address)
+    if executor == "ray":  # connect (or start) before any work: an unreachable cluster fails now
+        ray_session(ray_address, workers)
     errors = FaceErrors(on_error)
     if decompose not in DECOMPOSE_NAMES:
         raise OptionError(f"unknown decompose {decompose!r}: use {', '.join(DECOMPOSE_NAMES)}")
@@ -425,6 +434,16 @@ def _check_decompose(decompose: Any) -> None:
     hole_chooser_for(decompose)
 
 
+def check_executor(executor: Any, ray_address: Any) -> None:
+    """OptionError for an unknown executor, and for a ``ray_address`` without ``"ray"``."""
+    get_executor(executor)
+    if ray_address is not None:
+        if executor != "ray":
+            raise OptionError(f'ray_address is for executor="ray", not {executor!r}')
+        if not isinstance(ray_address, str) or not ray_address:
+            raise OptionError(f"ray_address must be a non-empty string, got {ray_address!r}")
+
+
 def _check_local(min_size, max_size, segments_per_circle, face_sizes, edge_sizes, size_field) -> dict:
     """The local size keywords given (none: ``{}``), their values checked before anything is
     loaded (OptionError); names and indices are checked on the model."""
@@ -482,6 +501,7 @@ def mesh_shape(
     size_field: Callable[[np.ndarray], np.ndarray] | None = None,
     order: int = 1,
     serendipity: bool = False,
+    ray_address: str | None = None,
 ) -> QuadMesh:
     """All-quad surface mesh of a CadQuery Workplane/Shape/Assembly, a build123d shape or a
     TopoDS_Shape; the object's names (build123d ``label``s, an Assembly's part and
@@ -506,6 +526,10 @@ def mesh_shape(
     edges with the growth rule, and every block keeps an even node count
     (:class:`dmsh_cad.sizing.LocalSizes`).
 
+    ``executor="ray"`` meshes the blocks as Ray tasks, on the cluster at ``ray_address``
+    (``"auto"``, ``"ray://head:10001"``) or on a local instance; the mesh is the same as with
+    ``"process"`` and ``"serial"``, bit for bit.
+
     ``order=2`` gives quad9 elements (``serendipity=True``: quad8), each new node on the CAD
     (:func:`dmsh_cad.order2.elevate`); ``QuadMesh.elements`` holds them, the writers write
     them (``.msh`` quad8/quad9, ``.inp`` S8R/S9R5, ``.vtu``).
@@ -525,7 +549,8 @@ def mesh_shape(
     _check_decompose(decompose)
     local = _check_local(min_size, max_size, segments_per_circle, face_sizes, edge_sizes, size_field)
     check_order(order, serendipity)
-    return _load_and_mesh(lambda: ob.load_shape_named(obj), progress, fragment, local, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error, order=order, serendipity=serendipity)
+    check_executor(executor, ray_address)
+    return _load_and_mesh(lambda: ob.load_shape_named(obj), progress, fragment, local, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error, order=order, serendipity=serendipity, ray_address=ray_address)
 
 
 def mesh_step(
@@ -548,6 +573,7 @@ def mesh_step(
     size_field: Callable[[np.ndarray], np.ndarray] | None = None,
     order: int = 1,
     serendipity: bool = False,
+    ray_address: str | None = None,
 ) -> QuadMesh:
     """All-quad surface mesh of every face of a STEP file.
 
@@ -575,6 +601,7 @@ def mesh_step(
     _check_decompose(decompose)
     local = _check_local(min_size, max_size, segments_per_circle, face_sizes, edge_sizes, size_field)
     check_order(order, serendipity)
+    check_executor(executor, ray_address)
     if Path(path).is_dir():
         raise GeometryError(f"{path} is a folder, not a STEP file")
-    return _load_and_mesh(lambda: ob.load_step_named(path), progress, fragment, local, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error, order=order, serendipity=serendipity)
+    return _load_and_mesh(lambda: ob.load_step_named(path), progress, fragment, local, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error, order=order, serendipity=serendipity, ray_address=ray_address)
