@@ -35,10 +35,31 @@ SERIAL_MAX_POINTS = 400
 
 def mesh_chunk(jobs: Sequence[tuple]) -> list[PlanarResult]:
     """Worker: mesh a chunk of planar regions ``(points, loops, order, corner_types)`` (all of
-    one order), the agent's in one batch. Runs in a subprocess; numpy only."""
+    one order), the agent's in one batch. Runs in a subprocess; numpy only.
+
+    BLAS runs on one thread here (:func:`one_blas_thread`): the agent's products are small
+    (a batch of at most 32 rows by 256), and a pool of workers each running BLAS's own
+    threads on the same cores made them six times slower (2 cores, 2 workers: a batch of 16
+    took 2.9 ms against 0.45 ms on one thread). Threads do not change BLAS's sums, so the
+    meshes are the same."""
     order = jobs[0][2] if jobs else ()
-    outs = run_methods_many([(job[0], job[1]) for job in jobs], order, [job[3] for job in jobs], keep_unpolished=True)
+    with one_blas_thread():
+        outs = run_methods_many([(job[0], job[1]) for job in jobs], order, [job[3] for job in jobs], keep_unpolished=True)
     return [(None, None, {"error": str(r)}) if isinstance(r, MeshingError) else r for r in outs]
+
+
+_CONTROLLER = None
+
+
+def one_blas_thread():
+    """A context in which numpy's BLAS (OpenBLAS, MKL) uses one thread (threadpoolctl; about
+    0.1 ms to enter once its controller exists)."""
+    global _CONTROLLER
+    from threadpoolctl import ThreadpoolController
+
+    if _CONTROLLER is None:
+        _CONTROLLER = ThreadpoolController()
+    return _CONTROLLER.limit(limits=1, user_api="blas")
 
 
 def mesh_blocks(
