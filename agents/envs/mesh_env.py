@@ -132,10 +132,17 @@ class MeshEnv(gym.Env):
             self._cache["buffered"] = buf
         return self._cache["buffered"]
 
-    def _select(self) -> None:
+    def _angles_lengths(self) -> tuple[np.ndarray, np.ndarray]:
+        """The front's interior angles and edge lengths (edge k: k to k + 1), cached with it
+        (the reward and the choice of the next reference vertex read the same front)."""
         f = self._fx()
-        ang = interior_angles(f)
-        le = np.linalg.norm(roll(f, -1, axis=0) - f, axis=1)
+        if "ang" not in self._cache:
+            self._cache["ang"] = interior_angles(f)
+            self._cache["le"] = np.linalg.norm(roll(f, -1, axis=0) - f, axis=1)
+        return self._cache["ang"], self._cache["le"]
+
+    def _select(self) -> None:
+        ang, le = self._angles_lengths()
         mean_le = 0.5 * (le + roll(le, 1))
         original = np.array([i < self.n_boundary for i in self.front])
         s = R.priority_score(ang, mean_le, self.L, original=original)
@@ -167,12 +174,24 @@ class MeshEnv(gym.Env):
             self._cache["edges"] = (f, roll(f, -1, axis=0))
         return self._cache["edges"]
 
+    def _region_prepared(self):
+        region = self._region()
+        if "prepared" not in self._cache:
+            shapely.prepare(region)
+            self._cache["prepared"] = True
+        return region
+
     def _valid(self, quad_xy: np.ndarray) -> bool:
         """Strictly convex (every corner's scaled Jacobian above ``min_quality``), inside the
-        current region, crossing no front edge."""
+        current region grown by 1e-9 of the target size, crossing no front edge.
+
+        The region itself is tried first and the grown one (a GEOS buffer, the costliest part
+        of a step) only where the quad is not inside the region as it is: a quad inside the
+        region is inside the grown one, so the answer is the same."""
         if scaled_jacobian(quad_xy, np.array([[0, 1, 2, 3]]))[0] < self.min_quality:
             return False
-        return quad_is_valid(quad_xy, self._region_buffered(), self._front_edges())
+        edges = self._front_edges()
+        return quad_is_valid(quad_xy, self._region_prepared(), edges) or quad_is_valid(quad_xy, self._region_buffered(), edges)
 
     # -- the two action types ---------------------------------------------------------------
     def _stitch(self):
@@ -231,7 +250,7 @@ class MeshEnv(gym.Env):
                 continue
             ideal = 0.5 * (f[(k - 1) % n] + f[(k + 1) % n])
             cand = f[k] + 0.3 * (ideal - f[k])
-            if self.domain.contains(shapely.Point(cand)):
+            if shapely.contains_xy(self.domain, float(cand[0]), float(cand[1])):
                 self.points[node] = cand
         nbrs: dict[int, set[int]] = {}
         for q in self.quads:
@@ -242,14 +261,20 @@ class MeshEnv(gym.Env):
             a, b = self.front[k], self.front[(k + 1) % n]
             nbrs.setdefault(a, set()).add(b)
             nbrs.setdefault(b, set()).add(a)
+        pts = self.points
+        moving = [(node, list(nb), 1.0 * len(nb)) for node, nb in nbrs.items() if node >= self.n_boundary]
         for _ in range(5):  # stage 2: constrained Laplacian of generated nodes
-            for node, nb in nbrs.items():
-                if node < self.n_boundary:
-                    continue
-                mean = np.mean([self.points[j] for j in nb], axis=0)
-                cand = self.points[node] + 0.3 * (mean - self.points[node])
-                if self.domain.contains(shapely.Point(cand)):
-                    self.points[node] = cand
+            for node, nb, k in moving:
+                # the mean of the neighbours as numpy's mean adds them (in turn, then / k), in
+                # floats: the same values, without an array per node
+                sx, sy = pts[nb[0]]
+                for j in nb[1:]:
+                    sx += pts[j][0]
+                    sy += pts[j][1]
+                px, py = pts[node]
+                cx, cy = px + 0.3 * (sx / k - px), py + 0.3 * (sy / k - py)
+                if shapely.contains_xy(self.domain, float(cx), float(cy)):
+                    pts[node] = np.array([cx, cy])
         self._moved += 1  # the nodes moved in place: the cached front is stale
         # stage 3: integrity
         ring = shapely.LinearRing(self._fx())
@@ -335,11 +360,10 @@ class MeshEnv(gym.Env):
         if n < 3:
             return 1.0
         f = self._fx()
-        ang = interior_angles(f)
+        ang, le = self._angles_lengths()
         ends = [k for k, v in enumerate(self.front) if v in (ids[0], ids[-1])]
         k0 = ends[0] if ends else 0
         near = [(k0 + d) % n for d in (-1, 0, 1, 2)]
-        le = np.linalg.norm(roll(f, -1, axis=0) - f, axis=1)
         nb = [(k0 - 1) % n, (k0 + 1) % n]
         l_local = 0.5 * (le[k0] + le[(k0 - 1) % n])
         rho = R.narrowness_ratio(f, k0, nb, l_local)

@@ -38,7 +38,8 @@ def local_frame(front: np.ndarray, i: int, region: shapely.Polygon, eps: float |
     b = _unit(b)
     if eps is None:
         eps = 1e-3 * min(np.linalg.norm(front[(i - 1) % n] - v0), np.linalg.norm(front[(i + 1) % n] - v0))
-    if not region.contains(shapely.Point(v0 + eps * b)):
+    t = v0 + eps * b
+    if not shapely.contains_xy(region, float(t[0]), float(t[1])):  # contains(Point), no Point made
         b = -b
     return np.array([b, [-b[1], b[0]]])
 
@@ -66,21 +67,28 @@ def _polar(frame: np.ndarray, v0: np.ndarray, p: np.ndarray, l_scale: float) -> 
     return float(np.hypot(*d) / l_scale), float(np.arctan2(d[1], d[0]) / np.pi)
 
 
-def _ray_hit(v0, direction, front, skip, l_scale):
-    """Distance along a ray from v0 to the first front edge it meets (edges in ``skip`` aside)."""
-    a = front
-    b = roll(front, -1, axis=0)
-    e = b - a
-    w = a - v0
-    den = direction[0] * e[:, 1] - direction[1] * e[:, 0]
+def _ray_hit(v0, direction, front, skip, l_scale, e=None):
+    """Distance along a ray from v0 to the first front edge it meets (edges in ``skip`` aside);
+    ``e``: the front's edge vectors ``roll(front, -1) - front``, where the caller has them."""
+    e = roll(front, -1, axis=0) - front if e is None else e
+    return float(_ray_hits(v0, np.asarray(direction)[None], front, skip, l_scale, e)[0])
+
+
+def _ray_hits(v0, directions, front, skip, l_scale, e):
+    """:func:`_ray_hit` of ``(k, 2)`` rays at once: the same arithmetic element by element."""
+    w = front - v0
+    dx, dy = directions[:, :1], directions[:, 1:]
+    den = dx * e[:, 1] - dy * e[:, 0]
     with np.errstate(divide="ignore", invalid="ignore"):
         t = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / den  # along the ray
-        s = (w[:, 0] * direction[1] - w[:, 1] * direction[0]) / den  # along the edge
+        s = (w[:, 0] * dy - w[:, 1] * dx) / den  # along the edge
     ok = (np.abs(den) > 1e-14) & (t > 1e-12) & (s >= 0) & (s <= 1)
-    ok[list(skip)] = False
-    if not ok.any():
-        return l_scale
-    return float(min(t[ok].min(), l_scale))
+    ok[:, list(skip)] = False
+    out = np.full(len(directions), float(l_scale))
+    for k in range(len(directions)):
+        if ok[k].any():
+            out[k] = min(t[k][ok[k]].min(), l_scale)
+    return out
 
 
 def observe(
@@ -105,11 +113,10 @@ def observe(
         out.extend(_polar(frame, v0, front[(i + k) % n], l_scale))
     # fan rays: evenly inside the wedge from v_R1's direction to v_L1's, through the interior
     skip = {(i - 1) % n, i}  # the two edges at v0
-    for k in range(1, N_FAN + 1):
-        ang = aR + (aL - aR) * k / (N_FAN + 1)
-        dloc = np.array([np.cos(ang), np.sin(ang)])
-        dglob = frame.T @ dloc
-        r = _ray_hit(v0, dglob, front, skip, l_scale)
-        out.extend((r / l_scale, float(ang / np.pi)))
+    e = roll(front, -1, axis=0) - front  # the same for the three rays
+    angs = [aR + (aL - aR) * k / (N_FAN + 1) for k in range(1, N_FAN + 1)]
+    dirs = np.array([frame.T @ np.array([np.cos(ang), np.sin(ang)]) for ang in angs])
+    for ang, r in zip(angs, _ray_hits(v0, dirs, front, skip, l_scale, e)):
+        out.extend((float(r) / l_scale, float(ang / np.pi)))
     out.append(float(area_ratio))
     return np.asarray(out, dtype=np.float32)

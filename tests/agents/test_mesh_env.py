@@ -1,7 +1,10 @@
 """The meshing environment: Gymnasium's checker, determinism, and a hand-played episode."""
 
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
+import pytest
 from gymnasium.utils.env_checker import check_env
 
 import agents.envs  # noqa: F401  (registers dmsh/QuadMesh-v0)
@@ -77,3 +80,35 @@ def test_expert_through_mesh_polygon():
         dmsh_cad.mesh_polygon(circle(20, 2.0), [circle(8, 0.5)], method="expert")
     # "auto" does not call the expert: a square is a mapped grid
     assert dmsh_cad.mesh_polygon(square(5)).info["blocks"][0]["method"] == "mapped"
+
+
+def test_the_fast_step_plays_the_episodes_it_played_before():
+    """The environment's speed-ups (the region grown only where a quad is not inside it as it
+    is, contains_xy for contains(Point), the three fan rays at once, the front's angles and
+    lengths cached, the repair's means in floats) change no decision: six loops played by the
+    shipped agent give the quads and step counts pinned before them. Pinned on a CPU without
+    AVX-512 (numpy takes other kernels with it: tests/dmsh_cad/test_pinned.py)."""
+    import hashlib
+
+    from tests.dmsh_cad.test_pinned import has_avx512
+
+    if has_avx512():
+        pytest.skip("pinned on a CPU without AVX-512")
+
+    from agents.mesher.policy import default_policy, mesh_loops
+    from dmsh_cad.io import read_domain
+    from tests.shapes import circle, l_shape, radial, square
+
+    policy = default_policy()
+    if policy is None:
+        pytest.skip("no shipped meshing agent")
+    rng = np.random.default_rng(7)
+    ang = np.sort(rng.uniform(0, 2 * np.pi, 40))
+    root = Path(__file__).resolve().parents[2]
+    loops = [circle(24), circle(40, 2.0), square(8), l_shape(6), radial(ang, 1 + 0.3 * np.sin(3 * ang)),
+             read_domain(root / "samples/domains/star1.json")[0]]
+    res = mesh_loops(loops, policy)
+    h = hashlib.sha256(b"".join(np.ascontiguousarray(q, dtype=np.int64).tobytes() for _, q, _ in res)).hexdigest()[:16]
+    assert [r["steps"] for _, _, r in res] == [57, 200, 63, 118, 158, 523]
+    assert all(r["finished"] for _, _, r in res)
+    assert h == "ae31b09d463ff352"
