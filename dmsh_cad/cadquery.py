@@ -17,9 +17,11 @@ except ImportError as exc:  # pragma: no cover - cadquery is a runtime dependenc
 from .surface import mesh_shape
 
 
-def _quad_mesh(self, size: float | None = None, *, method="auto", workers: int | None = None):
-    """All-quad surface mesh of this Workplane's solids (see :func:`dmsh_cad.mesh_shape`)."""
-    return mesh_shape(self, size, method=method, workers=workers)
+def _quad_mesh(self, size: float | None = None, **options):
+    """All-quad surface mesh of this Workplane's solids: every option of
+    :func:`dmsh_cad.mesh_shape` (``method``, ``workers``, ``executor``, ``order``,
+    ``face_sizes``, ``size_field``, ...)."""
+    return mesh_shape(self, size, **options)
 
 
 _cq.Workplane.quad_mesh = _quad_mesh

@@ -188,6 +188,8 @@ def test_cadquery_plugin_and_build123d():
     m = cq.Workplane().box(10, 10, 5).quad_mesh(size=2.0)
     closed_ok(m)
     assert m.quality()["min"] == pytest.approx(1.0)  # mapped grids on a box
+    m2 = cq.Workplane().box(10, 10, 5).quad_mesh(size=2.0, order=2, executor="serial")  # every option passes
+    assert m2.cell_type == "quad9" and len(m2.quads) == len(m.quads)
     bd = pytest.importorskip("build123d")
     closed_ok(dmsh_cad.mesh_shape(bd.Cylinder(2, 5), workers=1))
 
