@@ -429,7 +429,8 @@ def _cmd_info(args) -> int:
     path = Path(args.input)
     _check_input(path)
     try:
-        model = ob.extract_model(ob.load_step(path))
+        named = ob.load_step_named(path)
+        model = ob.extract_model(named.shape, names=named.names)
     except ob.OccError as exc:
         raise GeometryError(str(exc)) from exc
     kinds: dict[str, int] = {}
@@ -444,10 +445,14 @@ def _cmd_info(args) -> int:
     deg = sum(e.degenerate for e in model.edges)
     free = sum(len(e.faces) == 1 and not e.seam for e in model.edges)
     print(f"edges: {seams} seams, {deg} degenerate, {free} open (one face)")
+    if model.names.bodies:
+        print("bodies: " + ", ".join(f"{k} ({len(v)} faces)" for k, v in sorted(model.names.bodies.items())))
     for f in model.faces:
+        name = model.names.faces.get(f.index)
         print(
             f"  face {f.index:4d} {f.surface:10s} {'REVERSED' if f.reversed else 'FORWARD ':8s} "
             f"wires {len(f.wires)} edges {sum(len(w) for w in f.wires)} area {f.area:.4g}"
+            + (f"  name {name!r}" if name else "")
         )
     return 0
 

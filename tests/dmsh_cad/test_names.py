@@ -219,3 +219,14 @@ def test_bad_names_are_refused():
         _mesh({0: ""})
     with pytest.raises(dmsh_cad.MeshingError, match="body_names"):
         _mesh(body_names={"b": ("zero",)})
+
+
+def test_info_lists_the_names(tmp_path):
+    import subprocess
+    import sys
+
+    path = write_named_step(tmp_path / "plate.step")
+    r = subprocess.run([sys.executable, "-m", "dmsh_cad", "info", str(path)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "bodies: plate (6 faces)" in r.stdout
+    assert r.stdout.count("name 'inlet'") == 2 and r.stdout.count("name 'top'") == 1
