@@ -182,6 +182,8 @@ AUTO_COMPARE = ("agent",)
 POLISH_METHODS = ("fallback", "agent", "expert", "submap", "mapped")
 #: sweeps of that optimisation (0: none)
 POLISH_SWEEPS = 2
+#: the polish visits the free nodes of the quads below this scaled Jacobian (each sweep anew)
+POLISH_BELOW = np.inf
 
 
 
@@ -301,7 +303,7 @@ def polish(meshes: Sequence[tuple], n_fixed: Sequence[int], sweeps: int | None =
         fixed[s : s + nf] = True
     xy_all = np.concatenate([xy for xy, _, _ in meshes]).astype(float)
     quads_all = np.concatenate([q + s for (_, q, _), s in zip(meshes, starts)]).astype(np.int64)
-    moved = optimize_nodes(xy_all, quads_all, fixed, sweeps=sweeps, below=np.inf)
+    moved = optimize_nodes(xy_all, quads_all, fixed, sweeps=sweeps, below=POLISH_BELOW)
     share = (time.perf_counter() - t) / max(len(quads_all), 1)
     out = []
     for (xy, quads, block), s in zip(meshes, starts):

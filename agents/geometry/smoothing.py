@@ -185,23 +185,26 @@ class _Rings:
         self._ldb = np.sqrt(self._dbx * self._dbx + self._dby * self._dby)
         self.n = 4.0 * counts
 
-    def quality(self, X: np.ndarray) -> np.ndarray:
+    def quality(self, X: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
         """``(G, C)`` min corner scaled Jacobian of each node's quads, node g at ``X[g, c]``,
-        plus 0.2 times their mean (the mean breaks near-ties toward better quads overall)."""
+        plus 0.2 times their mean (the mean breaks near-ties toward better quads overall).
+        With ``rows``, of those nodes of the group only (``X`` then ``(len(rows), C, 2)``): the
+        same values, row by row."""
+        sel = slice(None) if rows is None else rows
         # the three corners that move with x, from two vectors x -> A, x -> B and their lengths
         # (x - A is exactly -(A - x), so each length serves two corners)
         x, y = X[:, :, None, 0], X[:, :, None, 1]  # (G, C, 1)
-        ax, ay = self._ax - x, self._ay - y
-        bx, by = self._bx - x, self._by - y
+        ax, ay = self._ax[sel] - x, self._ay[sel] - y
+        bx, by = self._bx[sel] - x, self._by[sel] - y
         la, lb = np.sqrt(ax * ax + ay * ay), np.sqrt(bx * bx + by * by)
         ci = sine_of(ax * by - ay * bx, la, lb)
-        ca = sine_of(self._dax * -ay - self._day * -ax, self._lda, la)
-        cb = sine_of(-bx * self._dby - -by * self._dbx, lb, self._ldb)
-        cd = self.cd[:, None]
+        ca = sine_of(self._dax[sel] * -ay - self._day[sel] * -ax, self._lda[sel], la)
+        cb = sine_of(-bx * self._dby[sel] - -by * self._dbx[sel], lb, self._ldb[sel])
+        cd = self.cd[sel][:, None]
         # the four corners' minimum and sum (in this order: numpy sums four values left to right)
         mn = np.minimum(np.minimum(np.minimum(ci, ca), cb), cd).min(axis=2)
-        tot = column_sum((ci + ca + cb + cd) * self.valid[:, None], axis=2)
-        return mn + 0.2 * tot / self.n[:, None]
+        tot = column_sum((ci + ca + cb + cd) * self.valid[sel][:, None], axis=2)
+        return mn + 0.2 * tot / self.n[sel][:, None]
 
 
 def column_sum(a: np.ndarray, axis: int) -> np.ndarray:
@@ -253,18 +256,22 @@ def _optimize_group(pts: np.ndarray, rings: _Rings, group: np.ndarray) -> bool:
     best, best_p = vals[r, j], starts[r, j]
     scale = column_sum(np.linalg.norm(rings.A - X0[:, None], axis=2) * rings.valid, 1) / w[:, 0]
     h = scale / 3.0
+    best, best_p, h = best.copy(), best_p.copy(), h.copy()
     for _step in range(40):
-        active = h > 5e-3 * scale
-        if not active.any():
+        # only the nodes still searching are evaluated: a group's search ran as long as its
+        # slowest node over all of its nodes (large groups: most steps for nodes long done)
+        rows = np.flatnonzero(h > 5e-3 * scale)
+        if not len(rows):
             break
-        cands = best_p[:, None, :] + h[:, None, None] * _DIRS[None]
-        vals = rings.quality(cands)
+        cands = best_p[rows, None, :] + h[rows, None, None] * _DIRS[None]
+        vals = rings.quality(cands, rows)
         j = np.argmax(vals, axis=1)
-        v = vals[r, j]
-        up = active & (v > best + 1e-6)
-        best = np.where(up, v, best)
-        best_p = np.where(up[:, None], cands[r, j], best_p)
-        h = np.where(active & ~up, 0.5 * h, h)
+        k = np.arange(len(rows))
+        v = vals[k, j]
+        up = v > best[rows] + 1e-6
+        best[rows[up]] = v[up]
+        best_p[rows[up]] = cands[k[up], j[up]]
+        h[rows[~up]] = 0.5 * h[rows[~up]]
     moved = np.any(best_p != X0, axis=1)
     pts[group[moved]] = best_p[moved]
     return bool(moved.any())
