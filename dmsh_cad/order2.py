@@ -33,7 +33,7 @@ if TYPE_CHECKING:
 
     from .mesh import QuadMesh
 
-__all__ = ["elevate", "gauss_scaled_jacobian", "check_high_order", "GAUSS_POINTS", "check_order"]
+__all__ = ["elevate", "gauss_scaled_jacobian", "check_high_order", "GAUSS_POINTS", "check_order", "candidate_edges"]
 
 #: the 3 x 3 Gauss-Legendre points of the reference square [-1, 1]^2
 _G = np.sqrt(3.0 / 5.0)
@@ -156,7 +156,7 @@ def elevate(mesh: QuadMesh, model: BRepModel, *, serendipity: bool = False) -> Q
     pairs = np.unique(np.column_stack([sides, half_face])[on_curve[sides]], axis=0)
     for e, f in pairs.tolist():
         faces_of.setdefault(e, set()).add(f)
-    candidates = _candidate_edges(model)
+    candidates = candidate_edges(model)
     groups: dict[tuple[int, ...], list[int]] = {}
     for e in feature.tolist():
         groups.setdefault(tuple(sorted(faces_of[e])), []).append(e)
@@ -208,7 +208,7 @@ def elevate(mesh: QuadMesh, model: BRepModel, *, serendipity: bool = False) -> Q
     return out
 
 
-def _candidate_edges(model: BRepModel):
+def candidate_edges(model: BRepModel):
     """``faces -> CAD edges``: the non-degenerate edges that bound every one of ``faces`` (for
     one face: all of its edges, so that a free edge finds its own)."""
     by_face: dict[int, set[int]] = {}

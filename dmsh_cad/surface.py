@@ -4,7 +4,9 @@ sizing (segment count per edge, parity over the face graph) -> sampling (every e
 node ids; :mod:`dmsh_cad.sampling`) -> frames (each face into planar blocks, or a ready patch;
 :mod:`dmsh_cad.faces`) -> mesh (the method registry per block, chunks of blocks per worker;
 :mod:`dmsh_cad.meshing`) -> lift (onto the surface, re-wound, repaired in 3D;
-:mod:`dmsh_cad.lift`) -> assemble (one mesh by node id; :mod:`dmsh_cad.assemble`).
+:mod:`dmsh_cad.lift`) -> assemble (one mesh by node id; :mod:`dmsh_cad.assemble`) -> slide
+(nodes of CAD edges along their curves, the face nodes beside them on their surfaces, where
+the quads get better; :mod:`dmsh_cad.slide`).
 ``docs/architecture.md`` draws it.
 
 ``on_error="skip"`` lets a face that cannot be planned or meshed (a :class:`DmshError` or a
@@ -54,6 +56,7 @@ from .sizing import (
     resolve_sizes,
     wire_minimum,
 )
+from .slide import slid
 
 __all__ = ["mesh_step", "mesh_shape", "mesh_model", "OnError", "ON_ERROR_NAMES", "FaceErrors"]
 
@@ -342,6 +345,8 @@ def mesh_model(
             pieces.add_block(block, lb, info)
     mesh = assemble(model, sampling, xyz, pieces, size, errors.skipped if errors.skip else None)
     lap("assemble")
+    mesh = _slid(mesh, model)
+    lap("slide")
     if elevate_to == 2:
         mesh = elevate(mesh, model, serendipity=serendipity)
         lap("order 2")
@@ -351,6 +356,17 @@ def mesh_model(
     mesh.info["timings"] = lap.timings
     mesh.info["seconds"] = lap.total()
     return mesh
+
+
+def _slid(mesh: QuadMesh, model: ob.BRepModel) -> QuadMesh:
+    """The smoothing across face edges (:func:`dmsh_cad.slide.slid`; off where
+    :data:`dmsh_cad.slide.SLIDE_SWEEPS` is 0). A kernel failure in it costs the pass alone: the
+    mesh goes on as assembled, ``info["slide"]["error"]`` saying why."""
+    try:
+        return wrap_occ(lambda: slid(mesh, model))
+    except GeometryError as exc:
+        mesh.info["slide"] = {"error": str(exc)}
+        return mesh
 
 
 def _kept_cuts(layout) -> list[tuple[np.ndarray, list[tuple[int, int]]]]:

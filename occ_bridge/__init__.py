@@ -28,6 +28,7 @@ from ._occ import (
     surface_normals,
     uv_to_xyz,
 )
+from ._params import edge_parameters, edge_points, edge_uv, surface_points_normals
 from .model import BRepModel, EdgeData, FaceData, NamedShape, ShapeNames
 
 __all__ = [
@@ -35,6 +36,9 @@ __all__ = [
     "cast_to_face",
     "corner_angles",
     "BRepModel",
+    "edge_parameters",
+    "edge_points",
+    "edge_uv",
     "EdgeData",
     "FaceData",
     "extract_model",
@@ -55,5 +59,6 @@ __all__ = [
     "sample_face",
     "surface_metric",
     "surface_normals",
+    "surface_points_normals",
     "uv_to_xyz",
 ]

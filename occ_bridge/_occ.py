@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._params import _curve
 from .model import BRepModel, EdgeData, FaceData, ShapeNames
 
 __all__ = [
@@ -567,14 +568,10 @@ def project_to_face(model: BRepModel, face: int, xyz: np.ndarray) -> tuple[np.nd
 def project_to_edge(model: BRepModel, edge: int, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The points of an edge's curve (within its parameter range) nearest to ``(k, 3)`` points:
     ``(xyz, distance)``, the curve points as OCC computes them (ShapeAnalysis_Curve.Project)."""
-    from OCP.BRepAdaptor import BRepAdaptor_Curve
     from OCP.gp import gp_Pnt
     from OCP.ShapeAnalysis import ShapeAnalysis_Curve
 
-    cache = model.handles.setdefault("curves", {})
-    if edge not in cache:
-        cache[edge] = BRepAdaptor_Curve(model.handles["edges"][edge])
-    c = cache[edge]
+    c = _curve(model, edge)
     sac = ShapeAnalysis_Curve()
     pts = np.asarray(xyz, dtype=float).reshape(-1, 3)
     out = np.empty((len(pts), 3))
@@ -584,3 +581,4 @@ def project_to_edge(model: BRepModel, edge: int, xyz: np.ndarray) -> tuple[np.nd
         d[i] = sac.Project(c, gp_Pnt(x, y, z), 1e-9, proj, 0.0)
         out[i] = (proj.X(), proj.Y(), proj.Z())
     return out, d
+

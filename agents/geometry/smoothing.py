@@ -16,6 +16,7 @@ __all__ = [
     "laplacian_smooth",
     "angle_based_smooth",
     "optimize_nodes",
+    "independent_groups",
     "untangle",
     "smooth",
 ]
@@ -216,7 +217,7 @@ def column_sum(a: np.ndarray, axis: int) -> np.ndarray:
     return tot
 
 
-def _independent_groups(visit: np.ndarray, quads: np.ndarray, ptr: np.ndarray, idx: np.ndarray) -> list[np.ndarray]:
+def independent_groups(visit: np.ndarray, quads: np.ndarray, ptr: np.ndarray, idx: np.ndarray) -> list[np.ndarray]:
     """Split ``visit`` (in order) into groups of nodes no two of which share a quad (greedy colouring)."""
     colour: dict[int, int] = {}
     groups: list[list[int]] = []
@@ -305,7 +306,7 @@ def optimize_nodes(
         if len(visit) == 0:
             break
         improved = False
-        for group in _independent_groups(visit, quads, ptr, idx):
+        for group in independent_groups(visit, quads, ptr, idx):
             improved |= _optimize_group(pts, _Rings(pts, quads, ptr, idx, group), group)
         if not improved:
             break

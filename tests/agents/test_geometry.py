@@ -190,12 +190,12 @@ def test_optimize_nodes_raises_the_minimum_of_a_perturbed_grid():
 def test_optimize_nodes_searches_only_independent_nodes_together():
     """Nodes searched at once share no quad, so each one's search sees fixed neighbours: the
     vectorised search equals the one-node search node by node."""
-    from agents.geometry.smoothing import _independent_groups, node_quads
+    from agents.geometry.smoothing import independent_groups, node_quads
 
     pts, quads, fixed = grid(6)
     ptr, idx = node_quads(len(pts), quads)
     free = np.flatnonzero(~fixed)
-    groups = _independent_groups(free, quads, ptr, idx)
+    groups = independent_groups(free, quads, ptr, idx)
     assert sorted(np.concatenate(groups).tolist()) == free.tolist()
     for g in groups:
         owners = [set(idx[ptr[i] : ptr[i + 1]].tolist()) for i in g]

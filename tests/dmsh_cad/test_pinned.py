@@ -26,6 +26,12 @@ fallback mesh has 16908 quads of another topology (same count, minimum and mean 
 than on the machine with AVX-512 where its pin was made; the other three are the same on both.
 Its pin holds exactly where the CPU matches (:data:`PIN_CPU`); elsewhere its quad count and
 quality are checked to a tolerance.
+On 2026-12-22 (c) the smoothing across face edges (:mod:`dmsh_cad.slide`: nodes of CAD edges
+slide along their curves, the face nodes beside them move on their surfaces) moved the points
+again, the quads the same (with the pass off, ``slide.SLIDE_SWEEPS = 0``, all four pins held as
+they were); ``decompose="none"``, minimum and mean before -> after: bracket 0.590 -> 0.597,
+0.941 -> 0.945; cylinder 0.866 and 0.992 both; base_interface 0.703 both, 0.963 -> 0.964; the
+bearing shaft 0.511 -> 0.604, 0.965 -> 0.970. Made on the AMD EPYC without AVX-512.
 A change that alters meshes on purpose moves the pin, with a before/after table in its commit.
 ``decompose="none"`` is the pipeline without the decompose and intervals stages (the T-join
 parity, no cuts, no submapping): it still reproduces these meshes exactly.
@@ -45,15 +51,15 @@ import dmsh_cad  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 
 PINNED = {
-    "samples/step/bracket.step": (3113, "6f4b74e56d4f752f", (59.068681, -544.214082, 144.947476)),
-    "samples/step/trimesh_base_interface.step": (16908, "4e41b55e5af62786", (-563.930802, 20986.924067, 45.975086)),
-    "samples/step/cylinder.step": (994, "4d3ae5ac5b3ab108", (-32.865870, 6.154429, 5.743363)),
-    "tests/data/mechanism_assembly_support_bearing_shaft.stp": (1604, "5b8f3dc5d6820a6e", (263.196750, -725.084342, 164.818823)),
+    "samples/step/bracket.step": (3113, "6f4b74e56d4f752f", (62.599267, -542.924727, 149.707956)),
+    "samples/step/trimesh_base_interface.step": (16908, "4e41b55e5af62786", (-545.783490, 20997.551567, 46.061282)),
+    "samples/step/cylinder.step": (994, "4d3ae5ac5b3ab108", (-32.834975, 6.124672, 5.743363)),
+    "tests/data/mechanism_assembly_support_bearing_shaft.stp": (1604, "5b8f3dc5d6820a6e", (263.543502, -734.967278, 159.041925)),
 }
 #: the pins whose topology depends on the CPU's vector kernels: where the CPU made them (AVX-512
 #: or not, :func:`has_avx512`) and, elsewhere, their minimum and mean scaled Jacobian (checked
 #: to 0.005) and quad count (to 1%)
-PIN_CPU = {"samples/step/trimesh_base_interface.step": (False, 0.703, 0.963)}
+PIN_CPU = {"samples/step/trimesh_base_interface.step": (False, 0.703, 0.964)}
 
 
 def has_avx512() -> bool:

@@ -12,7 +12,7 @@ import pytest
 import dmsh_cad
 from agents.geometry.quality import scaled_jacobian
 from agents.geometry.smoothing import column_sum
-from dmsh_cad import planar
+from dmsh_cad import planar, slide
 from dmsh_cad.planar import polish, prepare_region, run_methods
 from tests.dmsh_cad.test_fallback import check_mesh
 from tests.shapes import circle, l_shape, polyline, square
@@ -112,6 +112,9 @@ def test_the_lift_undoes_a_polish_that_lowers_the_minimum_on_the_surface(monkeyp
     from pathlib import Path
 
     path = Path(__file__).resolve().parents[2] / "tests/data/mechanism_assembly_support_bearing_shaft.stp"
+    # the lift's choice, on the mesh as assembled: the smoothing across face edges after it
+    # (dmsh_cad.slide) moves the nodes of both meshes again (0.604 polished, 0.607 not)
+    monkeypatch.setattr(slide, "SLIDE_SWEEPS", 0)
     polished = dmsh_cad.mesh_step(path, workers=1, decompose="none")
     monkeypatch.setattr(planar, "POLISH_SWEEPS", 0)
     raw = dmsh_cad.mesh_step(path, workers=1, decompose="none")
