@@ -212,13 +212,13 @@ def test_optimize_nodes_searches_only_independent_nodes_together():
 def test_ring_quality_of_some_rows_is_those_rows_bit_for_bit():
     """The compass search evaluates only the nodes still searching (rows): their values must be
     those of the whole group's evaluation exactly, so the search moves nodes as before."""
-    from agents.geometry.smoothing import _independent_groups, _Rings, node_quads
+    from agents.geometry.smoothing import _Rings, independent_groups, node_quads
 
     pts, quads, fixed = grid(9)
     rng = np.random.default_rng(3)
     pts = pts + rng.uniform(-0.04, 0.04, pts.shape) * ~fixed[:, None]
     ptr, idx = node_quads(len(pts), quads)
-    group = _independent_groups(np.flatnonzero(~fixed), quads, ptr, idx)[0]
+    group = independent_groups(np.flatnonzero(~fixed), quads, ptr, idx)[0]
     rings = _Rings(pts, quads, ptr, idx, group)
     X = pts[group][:, None, :] + rng.normal(scale=0.02, size=(len(group), 8, 2))
     rows = np.array([0, 2, 3, len(group) - 1])
