@@ -318,9 +318,13 @@ def mesh_model(
     blocks = [b for p in plans for b in p.blocks]
     results = mesh_blocks(blocks, order, workers=workers, executor=executor, progress=progress)
     lap("planar")
-    # "auto" may want each cut face meshed whole (keep_better_whole): those meshes start in the
-    # pool now and run while this process lifts the blocks; the ones not wanted are stopped
-    spare = PendingBlocks([p.whole for p in plans if p.whole is not None] if decompose == "auto" else [], order, workers=workers, executor=executor)
+    # "auto" may want a cut face meshed whole (keep_better_whole, where its blocks' 3D minimum is
+    # below KEEP_CUT_ABOVE): the faces whose planar minimum already makes that likely start in
+    # the pool now and run while this process lifts the blocks (the ones not wanted are
+    # stopped); any other face wanted after the lift is meshed then. Which are started early
+    # changes no result, only when the work is done
+    early = _likely_whole(plans, blocks, results) if decompose == "auto" else []
+    spare = PendingBlocks(early, order, workers=workers, executor=executor)
     try:
         if errors.skip:
             blocks, lifted = _lift_skipping(model, blocks, results, order, xyz, plans, decompose, spare.results, errors)
@@ -367,6 +371,23 @@ def _slid(mesh: QuadMesh, model: ob.BRepModel) -> QuadMesh:
     except GeometryError as exc:
         mesh.info["slide"] = {"error": str(exc)}
         return mesh
+
+
+#: a cut face whose blocks' planar minimum is below this has its whole-face alternative started
+#: before the lift (keep_better_whole compares it where the 3D minimum is below KEEP_CUT_ABOVE,
+#: 0.6; the lift may lower a planar minimum): starting every cut face's alternative made the
+#: pool mesh the largest faces whole beside the lift on every fine mesh (the bracket at 1M
+#: quads: the lift stage 725 s of 885, none of those meshes wanted)
+EARLY_WHOLE_BELOW = 0.7
+
+
+def _likely_whole(plans, blocks, results) -> list:
+    """The whole-face blocks worth starting before the lift (:data:`EARLY_WHOLE_BELOW`)."""
+    worst: dict[int, float] = {}
+    for b, r in zip(blocks, results):
+        q = r[2].get("min_quality", -1.0) if r[0] is not None else -1.0
+        worst[b.face] = min(worst.get(b.face, 1.0), q)
+    return [p.whole for p in plans if p.whole is not None and worst.get(p.whole.face, 1.0) < EARLY_WHOLE_BELOW]
 
 
 def _kept_cuts(layout) -> list[tuple[np.ndarray, list[tuple[int, int]]]]:
