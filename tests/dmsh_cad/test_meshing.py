@@ -38,8 +38,9 @@ def _square(n):
 
 @pytest.mark.parametrize("n, pool", [(5, False), (80, True)])
 def test_few_large_blocks_still_go_to_the_pool(monkeypatch, n, pool):
-    """Two small blocks are meshed here; two large ones (faces "auto" meshes whole again) in a
-    pool: 2.5 s each on nist_ctc01, serial before."""
+    """Two small blocks are meshed here, without asking the executor (a Ray cluster or a pool
+    would cost more to reach than they take); two large ones (faces "auto" meshes whole again)
+    go to the executor with both workers: 2.5 s each on nist_ctc01, serial before."""
     seen = []
 
     def spy(fn, chunks, workers, progress=None):
@@ -49,7 +50,7 @@ def test_few_large_blocks_still_go_to_the_pool(monkeypatch, n, pool):
     monkeypatch.setitem(executors.EXECUTORS, "spy", spy)
     out = mesh_blocks([_square(n), _square(n)], ["mapped"], workers=2, executor="spy")
     assert all(xy is not None for xy, _q, _i in out)
-    assert seen == [2 if pool else 1]
+    assert seen == ([2] if pool else [])
     assert (2 * 4 * n > meshing.SERIAL_MAX_POINTS) == pool
 
 

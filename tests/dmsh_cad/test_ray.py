@@ -26,7 +26,10 @@ ROOT = Path(__file__).resolve().parents[2]
 def local_ray():
     if ray.is_initialized():
         ray.shutdown()
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    except Exception as exc:  # the machine, not our code (no /dev/shm, no sockets): as a missing ccx
+        pytest.skip(f"a local Ray instance does not start on this machine: {type(exc).__name__}: {exc}")
     yield ray
     ray.shutdown()
 
@@ -85,7 +88,7 @@ def test_ray_options_are_checked_before_loading():
         dmsh_cad.mesh_step(ROOT / "samples/step/bracket.step", executor="dask")
 
 
-def test_cli_ray(tmp_path):
+def test_cli_ray(local_ray, tmp_path):
     r = subprocess.run(
         [sys.executable, "-m", "dmsh_cad", "mesh", str(ROOT / "samples/step/bracket.step"), "--executor", "ray",
          "--workers", "2", "-o", str(tmp_path / "b.vtu")],
