@@ -200,3 +200,30 @@ def test_cli_sizes(tmp_path):
         capture_output=True, text=True, timeout=600,
     )
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "--face-size" in bad.stderr
+
+
+def test_a_threshold_field_on_a_corpus_part_at_its_coarsest_edge():
+    """trimesh's base_interface (a corpus part) at a coarse global size, a Distance + Threshold
+    field centred on the middle of the edge that size leaves coarsest: the mesh there becomes
+    three times finer, and the CAD-edge segments follow the field: 95% of them at most the
+    field's size at their midpoint. Not all: a thin strip face's long sides are matched node for
+    node and spaced evenly (a mapped grid, sizing.match_strip_sides), so a field that varies
+    along a strip is followed there on average only (measured: the 95% quantile 0.96, the worst
+    segment 1.67 times the field, on such a side)."""
+    path = ROOT / "samples/step/trimesh_base_interface.step"
+    model = ob.extract_model(ob.load_step(path))
+    hi = model.diagonal / 15
+    n = edge_segments(model, hi)
+    coarse = max((e for e in model.edges if not e.degenerate), key=lambda e: e.length / n[e.index])
+    plain_len = coarse.length / n[coarse.index]
+    _, xyz = ob.sample_edge(model, coarse.index, 2)
+    centre = xyz[1]
+    lo, d0, d1 = hi / 8, model.diagonal / 20, model.diagonal / 3
+    field = fields.threshold(fields.Distance(points=[centre]), lo, hi, d0, d1)
+    mesh = dmsh_cad.mesh_step(path, size=hi, size_field=field, executor="serial")
+    mesh.validate(closed=True)
+    lengths, mid = cad_edge_lengths(mesh)
+    ratio = lengths / field(mid)
+    assert np.quantile(ratio, 0.95) <= 1.1
+    near = lengths[np.linalg.norm(mid - centre, axis=1) < d0]
+    assert len(near) >= 8 and np.median(near) < 0.5 * plain_len  # measured 9.9 against 29.9
