@@ -213,11 +213,11 @@ def _sizes(pairs: list[str] | None, option: str, names: bool) -> dict | None:
 def _local_options(args) -> dict:
     """The local size options given on the command line, as ``mesh_step``'s keywords."""
     local = {
-        "min_size": getattr(args, "min_size", None),
-        "max_size": getattr(args, "max_size", None),
-        "segments_per_circle": getattr(args, "segments_per_circle", None),
-        "face_sizes": _sizes(getattr(args, "face_size", None), "--face-size", names=True),
-        "edge_sizes": _sizes(getattr(args, "edge_size", None), "--edge-size", names=False),
+        "min_size": args.min_size,
+        "max_size": args.max_size,
+        "segments_per_circle": args.segments_per_circle,
+        "face_sizes": _sizes(args.face_size, "--face-size", names=True),
+        "edge_sizes": _sizes(args.edge_size, "--edge-size", names=False),
     }
     for flag, v in (("--min-size", local["min_size"]), ("--max-size", local["max_size"]), ("--segments-per-circle", local["segments_per_circle"])):
         if v is not None and not (math.isfinite(v) and v > 0):

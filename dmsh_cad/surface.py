@@ -49,6 +49,7 @@ from .parity import fix_parity
 from .planar import AUTO_ORDER, METHOD_NAMES, METHODS, Method
 from .sampling import EdgeSampling, sample_edges
 from .sizing import (
+    SEGMENTS_PER_CIRCLE,
     LocalSizes,
     default_size,
     edge_segments,
@@ -481,19 +482,33 @@ def check_executor(executor: Any, ray_address: Any) -> None:
             raise OptionError(f"ray_address must be a non-empty string, got {ray_address!r}")
 
 
-def _check_local(min_size, max_size, segments_per_circle, face_sizes, edge_sizes, size_field) -> dict:
-    """The local size keywords given (none: ``{}``), their values checked before anything is
-    loaded (OptionError); names and indices are checked on the model."""
-    local = dict(min_size=min_size, max_size=max_size, segments_per_circle=segments_per_circle, face_sizes=face_sizes, edge_sizes=edge_sizes, size_field=size_field)
+#: mesh_step's keywords that make its LocalSizes (:func:`dmsh_cad.sizing.resolve_sizes`)
+_LOCAL_KEYS = ("min_size", "max_size", "segments_per_circle", "face_sizes", "edge_sizes", "size_field")
+
+
+def _checked_options(**kw) -> tuple[dict, dict]:
+    """``mesh_step`` / ``mesh_shape``'s keywords checked before anything is loaded
+    (OptionError, DependencyMissing), split into ``(local, options)``: the local sizes given
+    (for :func:`dmsh_cad.sizing.resolve_sizes`; names and indices are checked on the model)
+    and the options of :func:`mesh_model` (``fragment`` is neither: the load takes it)."""
+    _check_size_and_workers(kw["size"], kw["workers"])
+    check_max_quads(kw["max_quads"])
+    check_on_error(kw["on_error"])
+    _check_fragment(kw.pop("fragment"))
+    _check_decompose(kw["decompose"])
+    local = {k: kw.pop(k) for k in _LOCAL_KEYS}
     local = {k: v for k, v in local.items() if v is not None}
     for name in ("face_sizes", "edge_sizes"):
         if name in local and not isinstance(local[name], Mapping):
             raise OptionError(f"{name} must map {'faces (index or name)' if name == 'face_sizes' else 'edge indices'} to sizes, got {type(local[name]).__name__}")
     LocalSizes(
-        min_size=min_size, max_size=max_size, segments_per_circle=16 if segments_per_circle is None else segments_per_circle,
-        faces=dict(face_sizes or {}), edges=dict(edge_sizes or {}), field=size_field,
+        min_size=local.get("min_size"), max_size=local.get("max_size"),
+        segments_per_circle=local.get("segments_per_circle", SEGMENTS_PER_CIRCLE),
+        faces=dict(local.get("face_sizes", {})), edges=dict(local.get("edge_sizes", {})), field=local.get("size_field"),
     )
-    return local
+    check_order(kw["order"], kw["serendipity"])
+    check_executor(kw["executor"], kw["ray_address"])
+    return local, kw
 
 
 def _check_fragment(fragment: Any) -> None:
@@ -579,15 +594,13 @@ def mesh_shape(
             one positive size per point.
         DependencyMissing: ``decompose="agent"`` without the hole agent's weights.
     """
-    _check_size_and_workers(size, workers)
-    check_max_quads(max_quads)
-    check_on_error(on_error)
-    _check_fragment(fragment)
-    _check_decompose(decompose)
-    local = _check_local(min_size, max_size, segments_per_circle, face_sizes, edge_sizes, size_field)
-    check_order(order, serendipity)
-    check_executor(executor, ray_address)
-    return _load_and_mesh(lambda: ob.load_shape_named(obj), progress, fragment, local, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error, order=order, serendipity=serendipity, ray_address=ray_address)
+    local, options = _checked_options(
+        size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads,
+        on_error=on_error, fragment=fragment, min_size=min_size, max_size=max_size,
+        segments_per_circle=segments_per_circle, face_sizes=face_sizes, edge_sizes=edge_sizes,
+        size_field=size_field, order=order, serendipity=serendipity, ray_address=ray_address,
+    )
+    return _load_and_mesh(lambda: ob.load_shape_named(obj), progress, fragment, local, **options)
 
 
 def mesh_step(
@@ -631,14 +644,12 @@ def mesh_step(
     """
     if not isinstance(path, (str, PathLike)):
         raise OptionError(f"path must be a str or os.PathLike, got {type(path).__name__}")
-    _check_size_and_workers(size, workers)
-    check_max_quads(max_quads)
-    check_on_error(on_error)
-    _check_fragment(fragment)
-    _check_decompose(decompose)
-    local = _check_local(min_size, max_size, segments_per_circle, face_sizes, edge_sizes, size_field)
-    check_order(order, serendipity)
-    check_executor(executor, ray_address)
+    local, options = _checked_options(
+        size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads,
+        on_error=on_error, fragment=fragment, min_size=min_size, max_size=max_size,
+        segments_per_circle=segments_per_circle, face_sizes=face_sizes, edge_sizes=edge_sizes,
+        size_field=size_field, order=order, serendipity=serendipity, ray_address=ray_address,
+    )
     if Path(path).is_dir():
         raise GeometryError(f"{path} is a folder, not a STEP file")
-    return _load_and_mesh(lambda: ob.load_step_named(path), progress, fragment, local, size=size, method=method, workers=workers, executor=executor, decompose=decompose, max_quads=max_quads, on_error=on_error, order=order, serendipity=serendipity, ray_address=ray_address)
+    return _load_and_mesh(lambda: ob.load_step_named(path), progress, fragment, local, **options)
