@@ -179,6 +179,9 @@ AUTO_COMPARE = ("agent",)
 #: trimesh_featuretype mean 0.941 -> 0.946, minimum 0.305 -> 0.315, the polish 7% of the CPU
 #: time; nist_ctc01 mean 0.936 -> 0.942 (9%); the bracket sample's minimum 0.609 -> 0.648
 #: (one sweep: featuretype 0.943, half the time)
+#: the methods whose best meshes get cavity remeshing (:mod:`dmsh_cad.regularize`) before the
+#: polish: mapped and submapped meshes have no irregular node inside
+REGULARIZE_METHODS: tuple[str, ...] = ("fallback", "agent", "expert")
 POLISH_METHODS = ("fallback", "agent", "expert", "submap", "mapped")
 #: sweeps of that optimisation (0: none)
 POLISH_SWEEPS = 2
@@ -270,6 +273,9 @@ def run_methods_many(
                 errors[i].append(f"{name}: minimum quality {q:.3f} below {AUTO_ACCEPT}")
             else:
                 errors[i].append(f"{name}: min {q:.3f}, mean {qm:.3f}, compared with the next method")
+    for i, b in enumerate(best):
+        if b is not None and b[2]["method"] in REGULARIZE_METHODS:
+            best[i] = _regularized(b, regions[i][1])
     which = [i for i, b in enumerate(best) if b is not None and b[2]["method"] in POLISH_METHODS]
     for i, b in zip(which, polish([best[i] for i in which], [len(regions[i][0]) for i in which])):
         if keep_unpolished and b[0] is not best[i][0]:
@@ -277,6 +283,27 @@ def run_methods_many(
             b = (b[0], b[1], dict(b[2], unpolished=(best[i][0], was["min_quality"], was["mean_quality"])))
         best[i] = b
     return [b if b is not None else MeshingError("; ".join(e)) for b, e in zip(best, errors)]
+
+
+def _regularized(b: tuple, loops) -> tuple:
+    """One block's ``(xy, quads, info)`` after cavity remeshing
+    (:func:`dmsh_cad.regularize.regularize`), with ``info["regularized"]`` the irregular nodes
+    it removed and its quality entries updated where it changed the mesh."""
+    from agents.geometry.quality import scaled_jacobian
+
+    from .regularize import regularize
+
+    xy, quads, info = b
+    t = time.perf_counter()
+    P, Q, removed = regularize(xy, quads, loops)
+    info = dict(info, regularized=int(removed), regularize_seconds=time.perf_counter() - t)
+    if not removed:
+        return xy, quads, info
+    sj = scaled_jacobian(P, Q)
+    info.update(steps=int(len(Q)), min_quality=float(sj.min()), mean_quality=float(sj.mean()))
+    if "quads" in info:
+        info["quads"] = int(len(Q))
+    return P, Q, info
 
 
 def polish(meshes: Sequence[tuple], n_fixed: Sequence[int], sweeps: int | None = None) -> list[tuple]:

@@ -57,9 +57,10 @@ def test_quadrangulations_of_small_polygons():
         assert all(edges.count(e) == 2 for e in set(edges) - sides)
 
 
-def test_a_rotated_edge_is_rotated_back():
+def rotated_grid():
+    """A 5 x 5 grid of the unit square whose interior edge between quads 6 and 7 is turned to
+    one diagonal of their hexagon: four irregular nodes."""
     P, Q, nb = grid(5)
-    # quads 6 and 7 share an interior edge; turn it to one diagonal of their hexagon
     a, b = [v for v in Q[6] if v in Q[7]]
     q1 = list(Q[6])
     while not (q1[0] == a and q1[1] == b) and not (q1[0] == b and q1[1] == a):
@@ -71,7 +72,11 @@ def test_a_rotated_edge_is_rotated_back():
     _, _, e, f = q2
     Q = Q.copy()
     Q[6], Q[7] = [e, f, b, c], [c, d, a, e]
-    P = P.copy()
+    return P.copy(), Q, nb
+
+
+def test_a_rotated_edge_is_rotated_back():
+    P, Q, nb = rotated_grid()
     assert irregular_interior(P, Q, nb) == 4
     RP, RQ = clean_up(P, Q, nb, square_loop(nb))
     assert irregular_interior(RP, RQ, nb) == 0

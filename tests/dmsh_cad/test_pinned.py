@@ -32,6 +32,13 @@ again, the quads the same (with the pass off, ``slide.SLIDE_SWEEPS = 0``, all fo
 they were); ``decompose="none"``, minimum and mean before -> after: bracket 0.590 -> 0.597,
 0.941 -> 0.945; cylinder 0.866 and 0.992 both; base_interface 0.703 both, 0.963 -> 0.964; the
 bearing shaft 0.511 -> 0.604, 0.965 -> 0.970. Made on the AMD EPYC without AVX-512.
+On 2026-12-22 (d) the cavity remeshing of the fallback's and the agent's blocks
+(:mod:`dmsh_cad.regularize`) changed the quads of every mesh with such a block (with
+``planar.REGULARIZE_METHODS = ()`` all four pins held as they were); ``decompose="none"``, quads,
+minimum, mean and irregular share before -> after: bracket 3113 -> 3009, 0.597 both, 0.945 ->
+0.952, 0.108 -> 0.064; cylinder unchanged (mapped faces only); base_interface 16908 -> 16766,
+0.703 both, 0.964 -> 0.965, 0.055 -> 0.041; the bearing shaft 1604 -> 1588, 0.604 both, 0.970 ->
+0.977, 0.078 -> 0.054. Made on the AMD EPYC without AVX-512.
 A change that alters meshes on purpose moves the pin, with a before/after table in its commit.
 ``decompose="none"`` is the pipeline without the decompose and intervals stages (the T-join
 parity, no cuts, no submapping): it still reproduces these meshes exactly.
@@ -51,15 +58,15 @@ import dmsh_cad  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 
 PINNED = {
-    "samples/step/bracket.step": (3113, "6f4b74e56d4f752f", (62.599267, -542.924727, 149.707956)),
-    "samples/step/trimesh_base_interface.step": (16908, "4e41b55e5af62786", (-545.783490, 20997.551567, 46.061282)),
+    "samples/step/bracket.step": (3009, "4d6b06b9f1e2abae", (805.790644, -318.547507, 31.462293)),
+    "samples/step/trimesh_base_interface.step": (16766, "e64e9f1bee596dcc", (-17448.875621, 18842.675937, 40.318836)),
     "samples/step/cylinder.step": (994, "4d3ae5ac5b3ab108", (-32.834975, 6.124672, 5.743363)),
-    "tests/data/mechanism_assembly_support_bearing_shaft.stp": (1604, "5b8f3dc5d6820a6e", (263.543502, -734.967278, 159.041925)),
+    "tests/data/mechanism_assembly_support_bearing_shaft.stp": (1588, "60546699dfdda80d", (-150.853396, -496.254231, -115.133536)),
 }
 #: the pins whose topology depends on the CPU's vector kernels: where the CPU made them (AVX-512
 #: or not, :func:`has_avx512`) and, elsewhere, their minimum and mean scaled Jacobian (checked
 #: to 0.005) and quad count (to 1%)
-PIN_CPU = {"samples/step/trimesh_base_interface.step": (False, 0.703, 0.964)}
+PIN_CPU = {"samples/step/trimesh_base_interface.step": (False, 0.703, 0.965)}
 
 
 def has_avx512() -> bool:
