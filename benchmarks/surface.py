@@ -1,6 +1,7 @@
 """Surface benchmark: dmsh-cad's all-quad STEP meshes beside Gmsh's on the same CAD models.
 
     python benchmarks/surface.py [--models NAME,...] [--csv out.csv] [--timeout S] [--no-gmsh]
+                                 [--no-regularize]
 
 Models: every ``samples/step/*.step`` and every file that ``../shared/step-corpus/MANIFEST.tsv``
 lists, each once (by file name and by content); ``--models`` keeps those whose file name or stem is
@@ -620,7 +621,16 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--no-gmsh", action="store_true", help="dmsh-cad only (a quick look, no ratios)"
     )
+    ap.add_argument(
+        "--no-regularize",
+        action="store_true",
+        help="dmsh-cad without the cavity remeshing of its blocks (planar.REGULARIZE_METHODS = ()), for its ablation",
+    )
     args = ap.parse_args(argv)
+    if args.no_regularize:
+        import dmsh_cad.planar
+
+        dmsh_cad.planar.REGULARIZE_METHODS = ()
     names = [n for arg in args.models for n in arg.split(",") if n] if args.models else None
     models = list_models(names)
     if not models:

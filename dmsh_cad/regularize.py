@@ -37,7 +37,7 @@ from agents.geometry.quality import scaled_jacobian
 from agents.geometry.smoothing import angle_based_smooth, laplacian_smooth, smooth
 
 from .cleanup import ideal_valence
-from .errors import MeshingError
+from .errors import GeometryError, MeshingError
 from .submap import submap
 
 __all__ = ["regularize", "irregular_nodes", "star_pattern", "RINGS", "MEAN_SLACK"]
@@ -294,10 +294,8 @@ def _try_cavity(mesh: _Mesh, cav: set[int], block_min: float) -> bool:
                 P2, Q2 = submap(pts, np.arange(len(loop)), types)
             else:
                 P2, Q2 = star_pattern(pts, types)
-        except MeshingError:
-            continue
-        except Exception:  # a malformed loop (GeometryError): not a cavity to take
-            continue
+        except (MeshingError, GeometryError, np.linalg.LinAlgError):
+            continue  # no such pattern here (a lattice that overlaps, an inverted quad, ...)
         new = scaled_jacobian(P2, Q2)
         if float(new.min()) < floor or float(new.mean()) < float(old.mean()) - MEAN_SLACK:
             continue
