@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Sequence
+from itertools import chain
 
 import numpy as np
 
@@ -91,17 +92,20 @@ class _Mesh:
         self.want = list(int(w) for w in want)
         self.replacements = 0
         self.stamp = [0] * len(self.quads)  # per quad: the replacement that made it
+        # per node: in use with other than its wanted number of quads (kept by replace)
+        self.irr = [bool(a) and len(a) != w for a, w in zip(self.at, self.want)]
+
+    def _half(self, k: int) -> tuple:
+        a, b, c, d = self.quads[k]
+        return (a, b), (b, c), (c, d), (d, a)
 
     def irregular(self, v: int) -> bool:
-        return bool(self.at[v]) and len(self.at[v]) != self.want[v]
+        return self.irr[v]
 
     def loop_of(self, cav: set[int]) -> list[int] | None:
         """The cavity's boundary loop (counter-clockwise, as the quads), or None where the cavity
         is not a disk (a pinch node or more than one loop)."""
-        half = set()
-        for k in cav:
-            a, b, c, d = self.quads[k]
-            half.update(((a, b), (b, c), (c, d), (d, a)))
+        half = set(chain.from_iterable(map(self._half, cav)))
         nxt: dict[int, int] = {}
         for u, v in half:
             if (v, u) not in half:
@@ -143,6 +147,9 @@ class _Mesh:
             self.stamp.append(self.replacements)
             for v in quad:
                 self.at[v].add(k)
+        self.irr.extend([False] * (len(self.P) - len(self.irr)))
+        for v in set(ids) | inner:
+            self.irr[v] = bool(self.at[v]) and len(self.at[v]) != self.want[v]
 
 
 def star_pattern(points: np.ndarray, types: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -259,11 +266,13 @@ def _try_cavity(mesh: _Mesh, cav: set[int], block_min: float) -> bool:
     loop = mesh.loop_of(cav)
     if loop is None or len(loop) < 4:
         return False
-    inside = Counter(v for k in cav for v in mesh.quads[k])
+    quads = mesh.quads
+    inside = Counter(chain.from_iterable(quads[k] for k in cav))
     fixed_t = np.array([2 - (mesh.want[b] - (len(mesh.at[b]) - inside[b])) for b in loop])
     kept_t = np.array([2 - inside[b] for b in loop])
-    irregular_loop = np.array([mesh.irregular(b) for b in loop])
-    irregular_all = sum(mesh.irregular(v) for v in inside)
+    irr = mesh.irr
+    irregular_loop = np.array([irr[b] for b in loop])
+    irregular_all = sum(irr[v] for v in inside)
     old = None
     for types, kept in ((fixed_t, 0), (np.where(irregular_loop, kept_t, fixed_t), int(irregular_loop.sum()))):
         if kept and not (irregular_loop.any() and np.any(fixed_t != types)):
@@ -376,7 +385,7 @@ def regularize(
     failed: dict[int, tuple[int, set[int]]] = {}  # seed -> (replacements then, quads reached)
     for _ in range(passes):
         taken = 0
-        seeds = [v for v in range(len(mesh.P)) if mesh.irregular(v)]
+        seeds = [v for v, bad in enumerate(mesh.irr) if bad]
         for s in seeds:
             if not mesh.irregular(s):
                 continue
