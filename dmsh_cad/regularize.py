@@ -54,8 +54,10 @@ PASSES = 3
 #: a replacement may lower its cavity's mean scaled Jacobian by this much
 MEAN_SLACK = 0.05
 #: a star patch whose Laplacian and angle-based sweeps leave a quad under this gets the full
-#: smoothing (:func:`agents.geometry.smoothing.smooth`)
-STAR_OPTIMIZE_BELOW = 0.5
+#: smoothing (:func:`agents.geometry.smoothing.smooth`): on the FreeMesh-RL domains 0.85 leaves
+#: 670 irregular nodes of the fallback's 1060, 0.5 leaves 719 and 0 (never) 756, at about 12%
+#: more time than 0.5 (more patches pass the quality guard)
+STAR_OPTIMIZE_BELOW = 0.85
 #: where True a replacement's minimum must reach its cavity's minimum before; else only the
 #: block's minimum before (a cavity away from the worst quad may then get worse, not under it)
 KEEP_MIN = False

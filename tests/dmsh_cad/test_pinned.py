@@ -38,7 +38,11 @@ On 2026-12-22 (d) the cavity remeshing of the fallback's and the agent's blocks
 minimum, mean and irregular share before -> after: bracket 3113 -> 3009, 0.597 both, 0.945 ->
 0.952, 0.108 -> 0.064; cylinder unchanged (mapped faces only); base_interface 16908 -> 16766,
 0.703 both, 0.964 -> 0.965, 0.055 -> 0.041; the bearing shaft 1604 -> 1588, 0.604 both, 0.970 ->
-0.977, 0.078 -> 0.054. Made on the AMD EPYC without AVX-512.
+0.977, 0.078 -> 0.054. Made on the AMD EPYC without AVX-512. The same day (e) its star patches
+got the full smoothing wherever the cheap sweeps leave a quad under 0.85 (was 0.5): bracket
+3009 -> 3029 quads, minimum 0.597 -> 0.663, mean 0.952 -> 0.954, irregular 0.064 -> 0.063;
+base_interface 16766 -> 16512, 0.703 both, 0.965 -> 0.966, 0.041 -> 0.036; the shaft 1588 ->
+1586, 0.604 and 0.977 both, 0.054 -> 0.052.
 A change that alters meshes on purpose moves the pin, with a before/after table in its commit.
 ``decompose="none"`` is the pipeline without the decompose and intervals stages (the T-join
 parity, no cuts, no submapping): it still reproduces these meshes exactly.
@@ -58,15 +62,15 @@ import dmsh_cad  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 
 PINNED = {
-    "samples/step/bracket.step": (3009, "4d6b06b9f1e2abae", (805.790644, -318.547507, 31.462293)),
-    "samples/step/trimesh_base_interface.step": (16766, "e64e9f1bee596dcc", (-17448.875621, 18842.675937, 40.318836)),
+    "samples/step/bracket.step": (3029, "33341c6d7ae75bb0", (301.073867, 9.787619, -315.842986)),
+    "samples/step/trimesh_base_interface.step": (16512, "1ef9ef3fe186e929", (-13296.455548, -4815.499377, 51.509197)),
     "samples/step/cylinder.step": (994, "4d3ae5ac5b3ab108", (-32.834975, 6.124672, 5.743363)),
-    "tests/data/mechanism_assembly_support_bearing_shaft.stp": (1588, "60546699dfdda80d", (-150.853396, -496.254231, -115.133536)),
+    "tests/data/mechanism_assembly_support_bearing_shaft.stp": (1586, "85286f4d83dd4c5f", (149.158415, -403.932103, -118.012516)),
 }
 #: the pins whose topology depends on the CPU's vector kernels: where the CPU made them (AVX-512
 #: or not, :func:`has_avx512`) and, elsewhere, their minimum and mean scaled Jacobian (checked
 #: to 0.005) and quad count (to 1%)
-PIN_CPU = {"samples/step/trimesh_base_interface.step": (False, 0.703, 0.965)}
+PIN_CPU = {"samples/step/trimesh_base_interface.step": (False, 0.703, 0.966)}
 
 
 def has_avx512() -> bool:
