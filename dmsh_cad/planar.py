@@ -213,7 +213,10 @@ def run_methods_many(
     :data:`AUTO_COMPARE`, is kept aside while the next method runs, and the best wins (a minimum
     reaching AUTO_ACCEPT first, then the larger min + mean); "auto" gives the agent blocks of at
     most :data:`AUTO_AGENT_MAX_NODES` boundary nodes. The best meshes of the methods of
-    :data:`POLISH_METHODS` are then polished (:func:`polish`); with ``keep_unpolished`` the block info
+    :data:`REGULARIZE_METHODS` are remeshed in cavities round their irregular nodes
+    (:func:`dmsh_cad.regularize.regularize`; ``block["regularized"]``: the irregular nodes it
+    removed, ``block["regularize_seconds"]``), and those of :data:`POLISH_METHODS` then
+    polished (:func:`polish`); with ``keep_unpolished`` the block info
     of each mesh the polish moved holds its points and quality before (``"unpolished"``:
     ``(xy, min, mean)``), for the lift to judge the two on the surface. Returns per block
     ``(xy, quads, block_info)`` or a MeshingError."""
