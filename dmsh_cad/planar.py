@@ -304,8 +304,6 @@ def _regularized(b: tuple, loops) -> tuple:
         return xy, quads, info
     sj = scaled_jacobian(P, Q)
     info.update(steps=int(len(Q)), min_quality=float(sj.min()), mean_quality=float(sj.mean()))
-    if "quads" in info:
-        info["quads"] = int(len(Q))
     return P, Q, info
 
 

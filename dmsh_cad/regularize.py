@@ -92,8 +92,6 @@ class _Mesh:
             for v in q:
                 self.at[v].add(k)
         self.want = list(int(w) for w in want)
-        self.replacements = 0
-        self.stamp = [0] * len(self.quads)  # per quad: the replacement that made it
         # per node: in use with other than its wanted number of quads (kept by replace)
         self.irr = [bool(a) and len(a) != w for a, w in zip(self.at, self.want)]
 
@@ -141,12 +139,10 @@ class _Mesh:
             self.want.append(4)
         for v in inner:
             self.want[v] = 0  # gone: never a seed again
-        self.replacements += 1
         for q in Q2:
             k = len(self.quads)
             quad = tuple(ids[int(j)] for j in q)
             self.quads.append(quad)
-            self.stamp.append(self.replacements)
             for v in quad:
                 self.at[v].add(k)
         self.irr.extend([False] * (len(self.P) - len(self.irr)))
@@ -271,14 +267,16 @@ def _try_cavity(mesh: _Mesh, cav: set[int], block_min: float) -> bool:
     quads = mesh.quads
     inside = Counter(chain.from_iterable(quads[k] for k in cav))
     fixed_t = np.array([2 - (mesh.want[b] - (len(mesh.at[b]) - inside[b])) for b in loop])
-    kept_t = np.array([2 - inside[b] for b in loop])
     irr = mesh.irr
     irregular_loop = np.array([irr[b] for b in loop])
     irregular_all = sum(irr[v] for v in inside)
+    ways = [(fixed_t, 0)]
+    if irregular_loop.any():  # the second way, where its types differ from the first's
+        kept_t = np.where(irregular_loop, [2 - inside[b] for b in loop], fixed_t)
+        if not np.array_equal(kept_t, fixed_t):
+            ways.append((kept_t, int(irregular_loop.sum())))
     old = None
-    for types, kept in ((fixed_t, 0), (np.where(irregular_loop, kept_t, fixed_t), int(irregular_loop.sum()))):
-        if kept and not (irregular_loop.any() and np.any(fixed_t != types)):
-            continue  # nothing to keep, or the same types as the first way
+    for types, kept in ways:
         if types.min() < -1 or types.max() > 1:
             continue
         total = int(types.sum())
@@ -384,19 +382,18 @@ def regularize(
     mesh = _Mesh(points, quads, want)
     block_min = float(scaled_jacobian(points, quads).min())
     took = 0
-    failed: dict[int, tuple[int, set[int]]] = {}  # seed -> (replacements then, quads reached)
+    # seed -> the quads its cavities reached (with a ring's margin) when they all failed: while
+    # none of those is replaced, every cavity it grows is the same and fails the same way (a
+    # replacement elsewhere adds no quad at their nodes)
+    failed: dict[int, set[int]] = {}
     for _ in range(passes):
         taken = 0
         seeds = [v for v, bad in enumerate(mesh.irr) if bad]
         for s in seeds:
             if not mesh.irregular(s):
                 continue
-            if s in failed:  # nothing it reached has changed since: the same cavities would fail
-                then, reached = failed[s]
-                if all(mesh.stamp[k] <= then for k in reached if k < len(mesh.stamp)) and all(
-                    mesh.quads[k] is not None for k in reached
-                ):
-                    continue
+            if s in failed and all(mesh.quads[k] is not None for k in failed[s]):
+                continue
             cav = set(mesh.at[s])
             for r in range(rings):
                 if r:
@@ -413,7 +410,7 @@ def regularize(
                     taken += 1
                     failed.pop(s, None)
                     continue
-                failed[s] = (mesh.replacements, _grow(mesh, cav))
+                failed[s] = _grow(mesh, cav)
         took += taken
         if not taken:
             break
