@@ -153,14 +153,14 @@ def unique(paths: list[Path]) -> list[Path]:
 
 
 # -- dmsh-cad ---------------------------------------------------------------------------------
-def run_dmsh(path: Path) -> dict:
-    """mesh_step at its default size, one worker; a DmshError is a failed row."""
+def run_dmsh(path: Path, size: float | None = None) -> dict:
+    """mesh_step at ``size`` (None: its default size), one worker; a DmshError is a failed row."""
     import dmsh_cad
     from dmsh_cad.surface import mesh_step
 
     t = time.perf_counter()
     try:
-        mesh = mesh_step(path, workers=1)
+        mesh = mesh_step(path, size, workers=1)
     except dmsh_cad.DmshError as exc:
         return dict(done="fail", seconds=time.perf_counter() - t, note=one_line(exc))
     except Exception as exc:  # a bug, not a refusal: still a row
@@ -188,6 +188,7 @@ def run_dmsh(path: Path) -> dict:
         cad_mean=q["mean"],
         cad_below=100 * q["below_0.3"],
         irregular=irregular_share(mesh.quads),
+        mean_diag=diagonal_normal_mean(mesh.points, mesh.quads),
         **shares,
         bound=mesh.info.get("quality_bound"),
         watertight=watertight,
@@ -309,8 +310,20 @@ def gmsh_figures(gmsh, surfaces: list[int]) -> dict:
         cad_mean=float(cad.mean()) if len(cad) else np.nan,
         cad_below=100 * float(np.mean(cad < 0.3)) if len(cad) else np.nan,
         irregular=irregular_share(quad_array) if len(quad_array) else np.nan,
+        mean_diag=diagonal_normal_mean(xyz, quad_array) if len(quad_array) else np.nan,
         watertight="no" if open_edges or flat or not len(tags) else "yes",
     )
+
+
+def diagonal_normal_mean(points: np.ndarray, quads: np.ndarray) -> float:
+    """Mean corner scaled Jacobian with each quad's normal from the cross product of its
+    diagonals instead of the CAD normal (the stop hook's formula; ``benchmarks/sweep.py``)."""
+    c = np.asarray(points, dtype=float)[np.asarray(quads)]
+    n = np.cross(c[:, 2] - c[:, 0], c[:, 3] - c[:, 1])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    a, b = np.roll(c, -1, 1) - c, np.roll(c, 1, 1) - c
+    cr = np.einsum("mkj,mj->mk", np.cross(a, b), n)
+    return float((cr / (np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1))).min(1).mean())
 
 
 def cad_jacobian(gmsh, surface: int, xyz: np.ndarray) -> np.ndarray:
