@@ -11,8 +11,14 @@ The meshing agent (paper section 3.3), one readable loop in the CleanRL manner:
 * phase 2, ensemble training with bagging: a pool of training domains (generated ones and the
   training half of the FreeMesh-RL domains), each scored by its net average reward per step; every
   ``bag_every`` episodes the next domain is drawn by a softmax over the negated scores (domains
-  the agent does badly on come up more often), and every ``refresh_every`` episodes the
-  generated members of the pool are replaced by new ones.
+  the agent does badly on come up more often; ``bag_sign=+1`` turns that round), and every
+  ``refresh_every`` episodes the generated members of the pool are replaced by new ones;
+  ``phase2_squares`` of the phase-2 episodes go back to phase 1's squares (rehearsal).
+
+The exploration the temperatures keep is set by the target entropies: ``disc_prior`` (the type
+choice's, that of a ``(p, 1 - p)`` draw) and ``cont_entropy_per_dim`` (SAC's ``-1`` per
+parameter by default). ``snapshot_every`` keeps the actor every so many steps under
+``run_dir/snapshots`` (to choose among them on validation domains afterwards).
 
 Everything is seeded; TensorBoard logs and ``progress.csv`` go to ``run_dir``; a checkpoint
 (networks, optimisers, temperatures, replay buffer, every random state, counters, pool) is
@@ -53,6 +59,11 @@ class MesherArgs:
     refresh_every: int = 50
     pool_generated: int = 24
     bag_temperature: float = 0.25
+    bag_sign: float = -1.0  # -1: domains with the lowest score drawn most often; +1: the highest
+    phase2_squares: float = 0.0  # share of phase-2 episodes on phase 1's squares (rehearsal)
+    disc_prior: float = 0.18  # the discrete target entropy: that of a (p, 1 - p) type choice
+    cont_entropy_per_dim: float = -1.0  # the continuous target entropy per parameter
+    snapshot_every: int = 0  # keep the actor every this many steps (run_dir/snapshots), 0: never
     bc_demo_steps: int = 0  # expert transitions for the warm start (0: no warm start)
     bc_steps: int = 0  # behaviour-cloning gradient steps on them
     max_episode_steps: int = 1500
@@ -118,10 +129,11 @@ class Replay:
 class DomainPool:
     """Phase-2 bagging over training domains scored by their net average reward per step."""
 
-    def __init__(self, rng, n_generated: int, temperature: float):
+    def __init__(self, rng, n_generated: int, temperature: float, sign: float = -1.0):
         from agents.mesher.domains import TRAIN_SHARED, generated_domain, shared_domains
 
         self.temperature = temperature
+        self.sign = sign
         self.fixed = list(shared_domains(TRAIN_SHARED).values())
         self._gen = generated_domain
         self.generated = [generated_domain(rng) for _ in range(n_generated)]
@@ -133,7 +145,7 @@ class DomainPool:
         return self.fixed + self.generated
 
     def draw(self, rng) -> None:
-        s = -self.scores / self.temperature
+        s = self.sign * self.scores / self.temperature
         p = np.exp(s - s.max())
         self.current = int(rng.choice(len(p), p=p / p.sum()))
 
@@ -218,14 +230,15 @@ def train_mesher(args: MesherArgs) -> Path:
     run = Path(args.run_dir)
     run.mkdir(parents=True, exist_ok=True)
     ckpt_path = run / "checkpoint.pt"
-    cfg = PSACConfig(obs_dim=STATE_DIM, gamma=args.gamma)
+    cfg = PSACConfig(obs_dim=STATE_DIM, gamma=args.gamma, disc_prior=args.disc_prior,
+                     cont_entropy_per_dim=args.cont_entropy_per_dim)
     torch.manual_seed(args.seed)
     agent = PSAC(cfg)
     env = MeshEnv(max_steps=args.max_episode_steps)
     replay = Replay(args.buffer_size, STATE_DIM, len(cfg.param_dims), max(cfg.param_dims))
     rng = np.random.default_rng(args.seed)
     env.reset(seed=args.seed)
-    pool = DomainPool(rng, args.pool_generated, args.bag_temperature)
+    pool = DomainPool(rng, args.pool_generated, args.bag_temperature, args.bag_sign)
     state = {"step": 0, "episode": 0, "wall": 0.0, "bc_done": False, "best": None}
     if args.resume and ckpt_path.exists():
         ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)
@@ -246,7 +259,7 @@ def train_mesher(args: MesherArgs) -> Path:
     log_fh = open(run / "progress.csv", "w" if log_new else "a", newline="")
     log = csv.writer(log_fh)
     if log_new:
-        log.writerow(["step", "episode", "wall_s", "phase", "ep_return", "ep_finished", "ep_quads",
+        log.writerow(["step", "episode", "wall_s", "phase", "domain", "ep_return", "ep_finished", "ep_quads",
                       "val_finished", "val_mean_sj", "val_min_sj", "alpha_disc", "alpha_cont", "critic_loss"])
     print(f"P-SAC actor {parameter_count(agent.actor)} parameters, critics "
           f"{parameter_count(agent.critics)} (online), seed {args.seed}", flush=True)
@@ -273,12 +286,13 @@ def train_mesher(args: MesherArgs) -> Path:
     while state["step"] < args.total_steps and not stop:
         # -- one episode -------------------------------------------------------------------
         phase = 1 if state["step"] < args.phase1_steps else 2
-        if phase == 1:
-            loop = _square(rng)
+        rehearse = phase == 2 and args.phase2_squares > 0 and rng.random() < args.phase2_squares
+        if phase == 1 or rehearse:
+            loop, domain = _square(rng), -1
         else:
             if state["episode"] % args.bag_every == 0:
                 pool.draw(rng)
-            loop = pool.loops[pool.current]
+            loop, domain = pool.loops[pool.current], pool.current
         obs, info = env.reset(options={"loops": [loop]})
         mask = info["mask"]
         ep_ret, ep_len = 0.0, 0
@@ -309,7 +323,7 @@ def train_mesher(args: MesherArgs) -> Path:
             if term or trunc:
                 break
         state["episode"] += 1
-        if phase == 2:
+        if phase == 2 and domain >= 0:
             pool.record(ep_ret / max(ep_len, 1))
             if state["episode"] % args.refresh_every == 0:
                 pool.refresh(rng)
@@ -317,7 +331,7 @@ def train_mesher(args: MesherArgs) -> Path:
         writer.add_scalar("episode/return", ep_ret, state["step"])
         writer.add_scalar("episode/finished", float(info2.get("finished", False)), state["step"])
         writer.add_scalar("episode/quads", len(env.quads), state["step"])
-        log.writerow([state["step"], state["episode"], f"{wall:.1f}", phase, f"{ep_ret:.3f}",
+        log.writerow([state["step"], state["episode"], f"{wall:.1f}", phase, domain, f"{ep_ret:.3f}",
                       int(bool(info2.get("finished"))), len(env.quads), val["finished"], val["mean_sj"],
                       val["min_sj"], f"{last_metrics.get('alpha/disc', 0):.4f}",
                       f"{last_metrics.get('alpha/cont', 0):.4f}", f"{last_metrics.get('loss/critic', 0):.4f}"])
@@ -327,6 +341,8 @@ def train_mesher(args: MesherArgs) -> Path:
             state["wall"] = wall
             _checkpoint(run, agent, replay, rng, env, pool, state)
             log_fh.flush()
+        if args.snapshot_every and state["step"] // args.snapshot_every != (state["step"] - ep_len) // args.snapshot_every:
+            _save_actor(run / "snapshots" / f"actor_{state['step']:07d}.pt", agent, cfg, state["step"], args.seed)
         if out_of_time:
             print(f"max_wall reached at step {state['step']}; resume with --resume", flush=True)
             stop = True
@@ -334,10 +350,7 @@ def train_mesher(args: MesherArgs) -> Path:
     state["wall"] = time.perf_counter() - t_start
     _checkpoint(run, agent, replay, rng, env, pool, state)
     final = run / "mesher.pt"
-    tmp = final.with_suffix(".tmp")
-    torch.save({"config": dataclasses.asdict(cfg), "actor": agent.actor.state_dict(),
-                "steps": state["step"], "seed": args.seed}, tmp)
-    os.replace(tmp, final)
+    _save_actor(final, agent, cfg, state["step"], args.seed)
     (run / "summary.json").write_text(json.dumps({
         "steps": state["step"], "episodes": state["episode"], "wall_s": state["wall"],
         "updates": agent.updates, "actor_parameters": parameter_count(agent.actor),
@@ -347,6 +360,16 @@ def train_mesher(args: MesherArgs) -> Path:
     writer.close()
     print(f"done: {state['step']} steps, {state['episode']} episodes, {state['wall']:.0f} s -> {final}", flush=True)
     return final
+
+
+def _save_actor(path: Path, agent, cfg, step: int, seed: int) -> None:
+    """The actor alone, as :meth:`agents.mesher.policy.MesherPolicy.load` reads it."""
+    import torch
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    torch.save({"config": dataclasses.asdict(cfg), "actor": agent.actor.state_dict(), "steps": step, "seed": seed}, tmp)
+    os.replace(tmp, path)
 
 
 def _checkpoint(run: Path, agent, replay, rng, env, pool, state) -> None:

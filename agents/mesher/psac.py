@@ -55,6 +55,7 @@ class PSACConfig:
     alpha_lr: float = 3e-4
     disc_prior: float = 0.18  # expected share of the rarer type (stitching) -> target entropy
     init_alpha: float = 0.2
+    cont_entropy_per_dim: float = -1.0  # continuous target entropy per parameter (-1: SAC's -dim)
 
     @property
     def target_entropy_disc(self) -> float:
@@ -68,7 +69,7 @@ class PSACConfig:
 
     @property
     def target_entropy_cont(self) -> float:
-        return -float(max(self.param_dims))
+        return self.cont_entropy_per_dim * float(max(self.param_dims))
 
 
 def _mlp(sizes, out: int) -> nn.Sequential:

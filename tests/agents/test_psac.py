@@ -139,3 +139,31 @@ def test_warm_start_fills_the_buffer_and_clones_the_expert(tmp_path):
 
     ((P, Q, res),) = mesh_loops([unit_square(4)], pol, retries=0)
     assert res["steps"] > 0 and math.isfinite(res["return"])
+
+
+def test_phase2_options_rehearse_snapshot_and_set_the_targets(tmp_path):
+    """Phase 2 with rehearsal on squares, the bagging turned round and lower target entropies:
+    the log says which episodes were squares (domain -1), the actor is kept every
+    ``snapshot_every`` steps and loads, and the targets are those asked for."""
+    import csv
+
+    from agents.train import MesherArgs, train_mesher
+
+    run = tmp_path / "p2"
+    out = train_mesher(MesherArgs(run_dir=str(run), total_steps=600, phase1_steps=100, learning_starts=100,
+                                  batch_size=32, buffer_size=5000, pool_generated=2, eval_every=10**9,
+                                  log_every=100, phase2_squares=0.8, bag_sign=1.0, snapshot_every=200,
+                                  disc_prior=0.05, cont_entropy_per_dim=-2.0))
+    rows = list(csv.DictReader(open(run / "progress.csv")))
+    phase2 = [r for r in rows if r["phase"] == "2"]
+    assert phase2 and {r["domain"] == "-1" for r in phase2} == {True, False}
+    assert all(r["domain"] == "-1" for r in rows if r["phase"] == "1")
+    snaps = sorted((run / "snapshots").glob("actor_*.pt"))
+    assert len(snaps) >= 2
+    for s in snaps:
+        MesherPolicy.load(s)
+    cfg = torch.load(out)["config"]
+    assert cfg["disc_prior"] == 0.05 and cfg["cont_entropy_per_dim"] == -2.0
+    from agents.mesher.psac import PSACConfig
+
+    assert PSACConfig(cont_entropy_per_dim=-2.0).target_entropy_cont == -4.0
