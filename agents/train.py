@@ -255,12 +255,8 @@ def train_mesher(args: MesherArgs) -> Path:
         print(f"resumed at step {state['step']}, episode {state['episode']}", flush=True)
     (run / "args.json").write_text(json.dumps(dataclasses.asdict(args), indent=2))
     writer = SummaryWriter(str(run / "tb"))
-    log_new = not (run / "progress.csv").exists() or not args.resume
-    log_fh = open(run / "progress.csv", "w" if log_new else "a", newline="")
+    log_fh = _progress_log(run / "progress.csv", args.resume)
     log = csv.writer(log_fh)
-    if log_new:
-        log.writerow(["step", "episode", "wall_s", "phase", "domain", "ep_return", "ep_finished", "ep_quads",
-                      "val_finished", "val_mean_sj", "val_min_sj", "alpha_disc", "alpha_cont", "critic_loss"])
     print(f"P-SAC actor {parameter_count(agent.actor)} parameters, critics "
           f"{parameter_count(agent.critics)} (online), seed {args.seed}", flush=True)
 
@@ -360,6 +356,33 @@ def train_mesher(args: MesherArgs) -> Path:
     writer.close()
     print(f"done: {state['step']} steps, {state['episode']} episodes, {state['wall']:.0f} s -> {final}", flush=True)
     return final
+
+
+PROGRESS_COLUMNS = ["step", "episode", "wall_s", "phase", "domain", "ep_return", "ep_finished", "ep_quads",
+                    "val_finished", "val_mean_sj", "val_min_sj", "alpha_disc", "alpha_cont", "critic_loss"]
+
+
+def _progress_log(path: Path, resume: bool):
+    """``progress.csv`` open for appending rows of :data:`PROGRESS_COLUMNS`: new unless resuming;
+    a resumed run's file written with other columns (an older version) is rewritten with these
+    first, its rows kept by column name."""
+    if resume and path.exists():
+        with open(path, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+            fh.seek(0)
+            header = next(csv.reader(fh), [])
+        if header == PROGRESS_COLUMNS:
+            return open(path, "a", newline="")
+        tmp = path.with_suffix(".tmp")
+        with open(tmp, "w", newline="") as fh:
+            w = csv.DictWriter(fh, PROGRESS_COLUMNS, restval="", extrasaction="ignore")
+            w.writeheader()
+            w.writerows(rows)
+        os.replace(tmp, path)
+        return open(path, "a", newline="")
+    fh = open(path, "w", newline="")
+    csv.writer(fh).writerow(PROGRESS_COLUMNS)
+    return fh
 
 
 def _save_actor(path: Path, agent, cfg, step: int, seed: int) -> None:

@@ -167,3 +167,21 @@ def test_phase2_options_rehearse_snapshot_and_set_the_targets(tmp_path):
     from agents.mesher.psac import PSACConfig
 
     assert PSACConfig(cont_entropy_per_dim=-2.0).target_entropy_cont == -4.0
+
+
+def test_resuming_a_log_of_older_columns_rewrites_its_header(tmp_path):
+    from agents.train import PROGRESS_COLUMNS, _progress_log
+
+    path = tmp_path / "progress.csv"
+    old = [c for c in PROGRESS_COLUMNS if c != "domain"]
+    path.write_text(",".join(old) + "\n" + ",".join(str(i) for i in range(len(old))) + "\n")
+    fh = _progress_log(path, resume=True)
+    fh.write(",".join("x" for _ in PROGRESS_COLUMNS) + "\n")
+    fh.close()
+    import csv
+
+    rows = list(csv.DictReader(open(path)))
+    assert list(rows[0]) == PROGRESS_COLUMNS
+    assert rows[0]["step"] == "0" and rows[0]["domain"] == "" and rows[0]["ep_return"] == str(old.index("ep_return"))
+    assert rows[1]["domain"] == "x"
+    assert _progress_log(path, resume=False).close() is None and path.read_text().strip() == ",".join(PROGRESS_COLUMNS)
