@@ -63,6 +63,7 @@ class MesherArgs:
     phase2_squares: float = 0.0  # share of phase-2 episodes on phase 1's squares (rehearsal)
     disc_prior: float = 0.18  # the discrete target entropy: that of a (p, 1 - p) type choice
     cont_entropy_per_dim: float = -1.0  # the continuous target entropy per parameter
+    area_weighted_reward: bool = False  # MeshEnv(area_weighted=True): an element's reward by its area
     snapshot_every: int = 0  # keep the actor every this many steps (run_dir/snapshots), 0: never
     bc_demo_steps: int = 0  # expert transitions for the warm start (0: no warm start)
     bc_steps: int = 0  # behaviour-cloning gradient steps on them
@@ -234,7 +235,7 @@ def train_mesher(args: MesherArgs) -> Path:
                      cont_entropy_per_dim=args.cont_entropy_per_dim)
     torch.manual_seed(args.seed)
     agent = PSAC(cfg)
-    env = MeshEnv(max_steps=args.max_episode_steps)
+    env = MeshEnv(max_steps=args.max_episode_steps, area_weighted=args.area_weighted_reward)
     replay = Replay(args.buffer_size, STATE_DIM, len(cfg.param_dims), max(cfg.param_dims))
     rng = np.random.default_rng(args.seed)
     env.reset(seed=args.seed)

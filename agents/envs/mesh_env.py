@@ -54,6 +54,7 @@ class MeshEnv(gym.Env):
         invalid_penalty: float = -1.0,
         alpha: float = 2.0,
         min_quality: float = 0.05,
+        area_weighted: bool = False,
     ):
         self.max_steps = max_steps
         self.fail_threshold = fail_threshold
@@ -63,6 +64,7 @@ class MeshEnv(gym.Env):
         self.invalid_penalty = invalid_penalty
         self.alpha = alpha
         self.min_quality = min_quality
+        self.area_weighted = area_weighted
         self.observation_space = spaces.Box(-1e3, 1e3, shape=(STATE_DIM,), dtype=np.float32)
         self.action_space = spaces.Tuple(
             (spaces.Discrete(2), spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32))
@@ -307,7 +309,8 @@ class MeshEnv(gym.Env):
             self.valence[v] += 1
         q = self._xy(ids)
         eta_e = R.element_quality(q)
-        r = R.step_reward(eta_e, self._eta_b(ids), self._speed(q), R.valence_penalty([self.valence[v] for v in ids]))
+        weight = min(1.0, abs(signed_area(q)) / self.L**2) if self.area_weighted else 1.0
+        r = R.step_reward(eta_e, self._eta_b(ids), self._speed(q), R.valence_penalty([self.valence[v] for v in ids]), weight)
         terminated = False
         if len(self.front) == 4:
             if not self._valid(self._fx()):

@@ -107,9 +107,15 @@ def valence_penalty(valences: np.ndarray, limit: int = 4, per_vertex: float = 0.
     return -per_vertex * float(np.sum(np.asarray(valences) > limit))
 
 
-def step_reward(eta_e: float, eta_b: float, p_speed: float, p_valence: float) -> float:
-    """R = (eta_e + eta_b - 1) + P_speed + P_valence."""
-    return (eta_e + eta_b - 1.0) + p_speed + p_valence
+def step_reward(eta_e: float, eta_b: float, p_speed: float, p_valence: float, weight: float = 1.0) -> float:
+    """R = w (eta_e + eta_b - 1) + P_speed + P_valence, w = 1 as in the paper.
+
+    With w = 1 every element earns about the same, so a return grows with the number of elements
+    and an agent learns to make more, smaller ones (phase 2 of the training showed it). The
+    environment's ``area_weighted`` option sets w = min(1, area / L_target^2): an element
+    smaller than the target earns in proportion to its area, so splitting one into several
+    pays nothing."""
+    return weight * (eta_e + eta_b - 1.0) + p_speed + p_valence
 
 
 def priority_score(

@@ -51,3 +51,23 @@ def test_priority_score():
     s2 = R.priority_score([np.pi / 2, np.pi / 2], [1.0, 1.0], 1.0, original=[True, False])
     assert s2[0] == pytest.approx(0.8 * s2[1])
     assert R.INV_GOLDEN == pytest.approx(0.618034, abs=1e-6)
+
+
+def test_area_weighted_reward_pays_nothing_for_splitting():
+    # the quality part scales with the weight, the penalties do not
+    assert R.step_reward(0.9, 0.8, -0.1, -0.1, weight=0.5) == pytest.approx(0.35 - 0.2)
+    from agents.envs.mesh_env import MeshEnv
+    from agents.mesher.domains import unit_square
+
+    rewards = {}
+    for weighted in (False, True):
+        env = MeshEnv(area_weighted=weighted)
+        env.reset(seed=0, options={"loops": [unit_square(4)], "target_size": 0.25})
+        # a creation step at a corner: the new node at the target size along the bisector (a
+        # quad of 0.71 times the target area), then at 1.5 times it (1.06 times the area)
+        _, r_small, *_ = env.step((1, np.array([0.0, 0.0], dtype=np.float32)))
+        env.reset(seed=0, options={"loops": [unit_square(4)], "target_size": 0.25})
+        _, r_full, *_ = env.step((1, np.array([0.5, 0.0], dtype=np.float32)))
+        rewards[weighted] = (r_small, r_full)
+    assert rewards[True][1] == pytest.approx(rewards[False][1])  # a full-size element: as before
+    assert rewards[True][0] < rewards[False][0]  # a small one earns less
