@@ -43,6 +43,11 @@ got the full smoothing wherever the cheap sweeps leave a quad under 0.85 (was 0.
 3009 -> 3029 quads, minimum 0.597 -> 0.663, mean 0.952 -> 0.954, irregular 0.064 -> 0.063;
 base_interface 16766 -> 16512, 0.703 both, 0.965 -> 0.966, 0.041 -> 0.036; the shaft 1588 ->
 1586, 0.604 and 0.977 both, 0.054 -> 0.052.
+On 2026-12-22 (f) a new meshing agent (``agents/weights/mesher.pt``, phase 2 with the
+area-weighted reward) changed the quads of the meshes with agent blocks; ``decompose="none"``,
+quads, minimum, mean and irregular share before -> after: bracket 3029 -> 3025, 0.663, 0.954 and
+0.063 all three the same; cylinder unchanged; base_interface 16512 -> 16528, 0.703 both, 0.966 ->
+0.967, 0.036 both; the shaft 1586 -> 1540, 0.604 both, 0.977 -> 0.978, 0.052 -> 0.051.
 A change that alters meshes on purpose moves the pin, with a before/after table in its commit.
 ``decompose="none"`` is the pipeline without the decompose and intervals stages (the T-join
 parity, no cuts, no submapping): it still reproduces these meshes exactly.
@@ -62,15 +67,15 @@ import dmsh_cad  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 
 PINNED = {
-    "samples/step/bracket.step": (3029, "33341c6d7ae75bb0", (301.073867, 9.787619, -315.842986)),
-    "samples/step/trimesh_base_interface.step": (16512, "1ef9ef3fe186e929", (-13296.455548, -4815.499377, 51.509197)),
+    "samples/step/bracket.step": (3025, "d4ee4c60e6fb8c9e", (-179.307623, -58.592934, -267.830692)),
+    "samples/step/trimesh_base_interface.step": (16528, "b17b3d20c40b139b", (-13375.509756, -5647.433250, 45.154334)),
     "samples/step/cylinder.step": (994, "4d3ae5ac5b3ab108", (-32.834975, 6.124672, 5.743363)),
-    "tests/data/mechanism_assembly_support_bearing_shaft.stp": (1586, "85286f4d83dd4c5f", (149.158415, -403.932103, -118.012516)),
+    "tests/data/mechanism_assembly_support_bearing_shaft.stp": (1540, "4a665b5b60ade8ba", (142.794564, -407.818128, -46.923150)),
 }
 #: the pins whose topology depends on the CPU's vector kernels: where the CPU made them (AVX-512
 #: or not, :func:`has_avx512`) and, elsewhere, their minimum and mean scaled Jacobian (checked
 #: to 0.005) and quad count (to 1%)
-PIN_CPU = {"samples/step/trimesh_base_interface.step": (False, 0.703, 0.966)}
+PIN_CPU = {"samples/step/trimesh_base_interface.step": (False, 0.703, 0.967)}
 
 
 def has_avx512() -> bool:
