@@ -87,7 +87,9 @@ def test_the_fast_step_plays_the_episodes_it_played_before():
     is, contains_xy for contains(Point), the three fan rays at once, the front's angles and
     lengths cached, the repair's means in floats) change no decision: six loops played by the
     shipped agent give the quads and step counts pinned before them. Pinned on a CPU without
-    AVX-512 (numpy takes other kernels with it: tests/dmsh_cad/test_pinned.py)."""
+    AVX-512 (numpy takes other kernels with it: tests/dmsh_cad/test_pinned.py). The pin is the
+    shipped agent's: a new agent moves it (2026-12-22, the area-weighted phase-2 actor: steps
+    [57, 200, 63, 118, 158, 523] -> [64, 206, 63, 110, 134, 468])."""
     import hashlib
 
     from tests.dmsh_cad.test_pinned import has_avx512
@@ -109,6 +111,6 @@ def test_the_fast_step_plays_the_episodes_it_played_before():
              read_domain(root / "samples/domains/star1.json")[0]]
     res = mesh_loops(loops, policy)
     h = hashlib.sha256(b"".join(np.ascontiguousarray(q, dtype=np.int64).tobytes() for _, q, _ in res)).hexdigest()[:16]
-    assert [r["steps"] for _, _, r in res] == [57, 200, 63, 118, 158, 523]
+    assert [r["steps"] for _, _, r in res] == [64, 206, 63, 110, 134, 468]
     assert all(r["finished"] for _, _, r in res)
-    assert h == "ae31b09d463ff352"
+    assert h == "f22e9e17b7c11351"
