@@ -1,7 +1,7 @@
 """Quality against quad count: dmsh-cad and Gmsh 11 on one model at several sizes, each pair at a
 matched quad count.
 
-    python benchmarks/sweep.py [--model bracket.step] [--factors 1,0.8,0.6,0.45] [--csv out.csv]
+    python benchmarks/sweep.py [--model bracket.step] [--factors 1,0.8,0.6,0.45,0.35,0.25] [--csv out.csv]
 
 dmsh-cad meshes the model at ``factor`` times its default size (1/25 of the bounding diagonal),
 one worker; Gmsh 11 (quasi-structured quads) then gets its size matched to that quad count exactly
@@ -35,14 +35,15 @@ from surface import list_models, run_dmsh, run_gmsh  # noqa: E402
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", default="bracket.step")
-    ap.add_argument("--factors", default="1,0.8,0.6,0.45", help="sizes as multiples of the default")
+    ap.add_argument("--factors", default="1,0.8,0.6,0.45,0.35,0.25", help="sizes as multiples of the default")
     ap.add_argument("--timeout", type=float, default=120.0)
     ap.add_argument("--csv", default=None)
     args = ap.parse_args(argv)
-    (path,) = list_models([args.model]) or [None]
-    if path is None:
+    paths = list_models([args.model])
+    if not paths:
         print(f"no model {args.model}", file=sys.stderr)
         return 1
+    path = paths[0]
     import occ_bridge as ob
     from dmsh_cad.sizing import default_size
 
