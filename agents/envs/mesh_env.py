@@ -39,7 +39,9 @@ class MeshEnv(gym.Env):
     """Advancing-front quad meshing of one simply connected region with an even node count.
 
     ``reset(options={"loops": [outer], "target_size": L})``; without options a random
-    star-shaped domain is drawn from ``self.np_random``.
+    star-shaped domain is drawn from ``self.np_random``. ``area_weighted``: an element's quality
+    reward weighted by ``min(1, area / L**2)`` (:func:`agents.envs.reward.step_reward`; the
+    shipped agent was trained so, off by default as in the paper).
     """
 
     metadata = {"render_modes": []}
