@@ -18,7 +18,6 @@ each method took. Default models: the samples and ``../shared/step-corpus``.
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 import time
 from pathlib import Path
@@ -27,6 +26,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from bench_csv import write_rows  # noqa: E402
 
 from agents.dump_blocks import dump_blocks  # noqa: E402
 from agents.geometry.quality import irregular_share, scaled_jacobian  # noqa: E402
@@ -137,12 +138,7 @@ def main(argv=None) -> int:
         f" | {f['mean_min']:6.3f} {f['mean']:6.3f} {f['irregular']:6.3f}"
     )
     if args.csv and rows:
-        tmp = args.csv.with_suffix(args.csv.suffix + ".tmp")
-        with open(tmp, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
-        tmp.replace(args.csv)
+        write_rows(args.csv, rows)
     return 0
 
 

@@ -15,11 +15,11 @@ star patches never fully smoothed). One process, one core.
 from __future__ import annotations
 
 import argparse
-import csv
 import time
 from pathlib import Path
 
 import numpy as np
+from bench_csv import write_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -84,12 +84,7 @@ def main(argv=None) -> int:
         f" time {tot['fallback_seconds']:.1f} s fallback, {tot['pass_seconds']:.1f} s pass"
     )
     if args.csv:
-        tmp = Path(args.csv + ".part")
-        with open(tmp, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
-        tmp.replace(args.csv)
+        write_rows(args.csv, rows)
     return 0
 
 

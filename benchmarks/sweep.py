@@ -20,8 +20,6 @@ thousandths), the irregular share of interior nodes, seconds of meshing.
 from __future__ import annotations
 
 import argparse
-import csv
-import os
 import sys
 from pathlib import Path
 
@@ -29,6 +27,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from bench_csv import write_rows  # noqa: E402
 from surface import list_models, run_dmsh, run_gmsh  # noqa: E402
 
 
@@ -60,15 +59,9 @@ def main(argv=None) -> int:
         rows.append((f, d, g))
         print(f"{f:>6.2f} {f * default:>6.3f} | {'':9s} {cells(d)} | {'':9s} {cells(g)} {g.get('h', np.nan):>6.2f}", flush=True)
     if args.csv:
-        tmp = Path(args.csv).with_suffix(".tmp")
-        with open(tmp, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(["factor", "size", "method", "done", "quads", "cad_min", "cad_mean", "mean_diag", "irregular", "seconds", "h"])
-            for f, d, g in rows:
-                for name, r in (("dmsh", d), ("gmsh-11", g)):
-                    w.writerow([f, f * default, name, r.get("done", ""), r.get("quads", ""),
-                                *(r.get(k, "") for k in ("cad_min", "cad_mean", "mean_diag", "irregular", "seconds", "h"))])
-        os.replace(tmp, args.csv)
+        keys = ("done", "quads", "cad_min", "cad_mean", "mean_diag", "irregular", "seconds", "h")
+        write_rows(args.csv, [{"factor": f, "size": f * default, "method": name, **{k: r.get(k, "") for k in keys}}
+                              for f, d, g in rows for name, r in (("dmsh", d), ("gmsh-11", g))])
     return 0
 
 
