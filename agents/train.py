@@ -334,11 +334,11 @@ def train_mesher(args: MesherArgs) -> Path:
                       f"{last_metrics.get('alpha/cont', 0):.4f}", f"{last_metrics.get('loss/critic', 0):.4f}"])
         val = {"finished": "", "mean_sj": "", "min_sj": ""}
         out_of_time = args.max_wall and wall >= args.max_wall
-        if state["step"] // args.ckpt_every != (state["step"] - ep_len) // args.ckpt_every or out_of_time:
+        if _crossed(state["step"], ep_len, args.ckpt_every) or out_of_time:
             state["wall"] = wall
             _checkpoint(run, agent, replay, rng, env, pool, state)
             log_fh.flush()
-        if args.snapshot_every and state["step"] // args.snapshot_every != (state["step"] - ep_len) // args.snapshot_every:
+        if args.snapshot_every and _crossed(state["step"], ep_len, args.snapshot_every):
             _save_actor(run / "snapshots" / f"actor_{state['step']:07d}.pt", agent, cfg, state["step"], args.seed)
         if out_of_time:
             print(f"max_wall reached at step {state['step']}; resume with --resume", flush=True)
@@ -357,6 +357,11 @@ def train_mesher(args: MesherArgs) -> Path:
     writer.close()
     print(f"done: {state['step']} steps, {state['episode']} episodes, {state['wall']:.0f} s -> {final}", flush=True)
     return final
+
+
+def _crossed(step: int, ep_len: int, every: int) -> bool:
+    """Whether the episode of ``ep_len`` steps that ended at ``step`` passed a multiple of ``every``."""
+    return step // every != (step - ep_len) // every
 
 
 PROGRESS_COLUMNS = ["step", "episode", "wall_s", "phase", "domain", "ep_return", "ep_finished", "ep_quads",
